@@ -1,0 +1,10 @@
+"""Test harness: float64 and strict numerics, as diffrax's test/conftest.py.
+
+x64 is enabled here only, never on import of hippojax.
+"""
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+jax.config.update("jax_numpy_rank_promotion", "raise")
+jax.config.update("jax_numpy_dtype_promotion", "strict")
