@@ -1,0 +1,124 @@
+"""Arm kinematics (5.1)-(5.11) against jax.jacfwd and MuJoCo's own kinematics."""
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+
+from hippojax.dynamics import arm as hj_arm
+from hippojax.dynamics._mjcf import arm_mjcf
+
+# float64 round-off of a 7-factor product of 4x4 transforms is ~1e-15; MuJoCo parses the
+# MJCF numbers printed with repr (exact) but rebuilds frames from quaternions: ~1e-15.
+_MUJOCO_TOLERANCE = 1e-10
+# jacfwd of the same float64 FK: agreement to round-off.
+_JACFWD_TOLERANCE = 1e-12
+# pseudo-inverse identities in float64 away from singularities (cond(J) < 1e3).
+_IDENTITY_TOLERANCE = 1e-9
+
+
+@pytest.fixture(scope="module")
+def arm():
+    return hj_arm.ArmParams.thesis()
+
+
+@pytest.fixture(scope="module")
+def fns(arm):
+    fk = jax.jit(hj_arm.forward_kinematics)
+    jac = jax.jit(hj_arm.jacobian)
+    return fk, jac
+
+
+@pytest.fixture(scope="module")
+def configs(arm):
+    rng = np.random.default_rng(0)
+    return rng.uniform(np.asarray(arm.q_min), np.asarray(arm.q_max), size=(100, 7))
+
+
+def test_fk_and_jacobian_match_mujoco(arm, fns, configs):
+    fk, jac = fns
+    model = mujoco.MjModel.from_xml_string(arm_mjcf(arm))
+    data = mujoco.MjData(model)
+    sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "ee")
+    jp, jr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
+    err_T, err_J = 0.0, 0.0
+    for q in configs:
+        data.qpos[:] = q
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        mujoco.mj_jacSite(model, data, jp, jr, sid)
+        T = np.asarray(fk(arm, jnp.asarray(q)))
+        J = np.asarray(jac(arm, jnp.asarray(q)))
+        err_T = max(err_T, np.max(np.abs(T[:3, 3] - data.site_xpos[sid])),
+                    np.max(np.abs(T[:3, :3] - data.site_xmat[sid].reshape(3, 3))))
+        err_J = max(err_J, np.max(np.abs(J - np.vstack([jp, jr]))))
+    assert err_T < _MUJOCO_TOLERANCE, err_T
+    assert err_J < _MUJOCO_TOLERANCE, err_J
+
+
+def test_jacobian_matches_jacfwd_of_fk(arm, fns, configs):
+    _, jac = fns
+
+    def twist_jac(q):
+        # d p / dq, and omega from R_dot R^T = S(omega): column k = vee(dR/dq_k R^T)
+        T = hj_arm.forward_kinematics(arm, q)
+        dT = jax.jacfwd(hj_arm.forward_kinematics, argnums=1)(arm, q)  # (4, 4, n)
+        Jp = dT[:3, 3, :]
+        W = jnp.einsum("ijk,lj->kil", dT[:3, :3, :], T[:3, :3])  # (n, 3, 3) skew
+        Jo = jnp.stack([W[:, 2, 1], W[:, 0, 2], W[:, 1, 0]])
+        return jnp.concatenate([Jp, Jo], axis=0)
+
+    tj = jax.jit(twist_jac)
+    for q in configs[:20]:
+        q = jnp.asarray(q)
+        np.testing.assert_allclose(jac(arm, q), tj(q), rtol=0, atol=_JACFWD_TOLERANCE)
+
+
+def test_pinv_dls_and_null_space(arm, fns, configs):
+    _, jac = fns
+    q = jnp.asarray(configs[3])
+    J = jac(arm, q)
+    Jp = hj_arm.pinv_right(J)
+    np.testing.assert_allclose(J @ Jp, np.eye(6), atol=_IDENTITY_TOLERANCE)
+    N = hj_arm.null_space_projector(J, Jp)
+    np.testing.assert_allclose(J @ N, np.zeros((6, 7)), atol=_IDENTITY_TOLERANCE)
+    np.testing.assert_allclose(N @ N, N, atol=_IDENTITY_TOLERANCE)
+    # DLS tends to the pseudo-inverse as k -> 0 and shrinks the rates as k grows
+    np.testing.assert_allclose(hj_arm.dls_inverse(J, jnp.asarray(1e-9)), Jp, atol=1e-6)
+    v = jnp.asarray([0.1, -0.05, 0.02, 0.3, 0.0, -0.1])
+    assert float(jnp.linalg.norm(hj_arm.dls_inverse(J, jnp.asarray(0.5)) @ v)) < float(jnp.linalg.norm(Jp @ v))
+    # null-space rates realise v_e exactly and the homogeneous part climbs w (5.9)
+    qd = hj_arm.null_space_rates(arm, q, v, jnp.asarray(1.0))
+    np.testing.assert_allclose(J @ qd, v, atol=_IDENTITY_TOLERANCE)
+    qd0 = hj_arm.null_space_rates(arm, q, jnp.zeros(6), jnp.asarray(1.0))
+    w0 = hj_arm.manipulability(arm, q)
+    assert float(hj_arm.manipulability(arm, q + 1e-3 * qd0)) > float(w0)
+    np.testing.assert_allclose(J @ qd0, np.zeros(6), atol=_IDENTITY_TOLERANCE)
+
+
+def test_manipulability_and_gradient(arm, fns):
+    _, jac = fns
+    q = jnp.asarray([0.3, 0.4, -0.2, 0.9, 0.1, -0.7, 0.2])
+    J = jac(arm, q)
+    w = hj_arm.manipulability(arm, q)
+    np.testing.assert_allclose(w, np.sqrt(np.linalg.det(np.asarray(J @ J.T))), rtol=1e-10)
+    g = hj_arm.manipulability_gradient(arm, q)
+    e = 1e-6
+    fd = np.array([(hj_arm.manipulability(arm, q.at[k].add(e)) - hj_arm.manipulability(arm, q.at[k].add(-e)))
+                   / (2 * e) for k in range(7)])
+    # central differences: O(e^2) truncation ~1e-12 plus round-off eps/e ~1e-10
+    np.testing.assert_allclose(g, fd, atol=1e-8)
+
+
+def test_joint_limits_and_validation(arm):
+    q = jnp.asarray([4.0, -4.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    qc = hj_arm.clamp_to_limits(arm, q)
+    assert float(qc[0]) == pytest.approx(float(arm.q_max[0]))
+    assert float(qc[1]) == pytest.approx(float(arm.q_min[1]))
+    r = hj_arm.limit_rates(arm, qc, jnp.asarray([1.0, -1.0, 1.0, 0, 0, 0, 0]))
+    np.testing.assert_array_equal(np.asarray(r), [0, 0, 1, 0, 0, 0, 0])
+    with pytest.raises(ValueError, match="q_max"):
+        hj_arm.ArmParams.thesis(q_limit=-1.0)
+    with pytest.raises(ValueError, match="d3"):
+        hj_arm.ArmParams.thesis(d3=-0.1)
