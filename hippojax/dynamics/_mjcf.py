@@ -1,0 +1,198 @@
+"""MJCF (MuJoCo XML) generated from hippojax parameters: the oracle's model.
+
+The same ``VehicleParams`` and ``ArmParams`` that drive the JAX multibody build:
+
+* :func:`arm_mjcf`: the arm alone, frame <0> at the world origin (kinematics oracle);
+* :func:`iauv_mjcf`: the I-AUV, a free-joint vehicle body plus the 7 hinge joints;
+* :func:`swarm_mjcf`: several I-AUVs and one free object, each gripper welded to the
+  object by an equality constraint (§7.3, the rigid grasp of ch. 5).
+
+Conventions: the MuJoCo world is the NED frame n (so gravity is +z, "0 0 g"), the
+vehicle body frame is b (SNAME). Only rigid-body data go in: MuJoCo's inertia is a
+rigid body's (scalar mass), so the anisotropic added mass cannot be expressed in it;
+the hydrodynamic forces are applied from outside (see :mod:`hippojax.dynamics.multibody`).
+Contacts are disabled and geoms are massless visuals: the inertias are explicit.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from hippojax.dynamics.arm._kinematics import link_tree
+from hippojax.dynamics.arm._params import ArmParams
+
+__all__ = ["arm_mjcf", "iauv_mjcf", "swarm_mjcf", "quat_from_matrix"]
+
+
+def _f(x: Any) -> str:
+    return " ".join(repr(float(v)) for v in np.ravel(np.asarray(x, dtype=np.float64)))
+
+
+def quat_from_matrix(R: Any) -> np.ndarray:
+    """wxyz unit quaternion of a rotation matrix (Shepperd's method), float64 (4,)."""
+    R = np.asarray(R, dtype=np.float64)
+    tr = np.trace(R)
+    if tr > 0:
+        s = 2.0 * np.sqrt(1.0 + tr)
+        q = [0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s]
+    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
+        q = [(R[2, 1] - R[1, 2]) / s, 0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s]
+    elif R[1, 1] > R[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
+        q = [(R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s]
+    else:
+        s = 2.0 * np.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
+        q = [(R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s]
+    q = np.asarray(q)
+    return q / np.linalg.norm(q)
+
+
+def _pose(T: np.ndarray) -> str:
+    return f'pos="{_f(T[:3, 3])}" quat="{_f(quat_from_matrix(T[:3, :3]))}"'
+
+
+def _inertial(mass: Any, com: Any, inertia: Any) -> str:
+    I = np.asarray(inertia, dtype=np.float64)
+    full = [I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]
+    return f'<inertial pos="{_f(com)}" mass="{_f(mass)}" fullinertia="{_f(full)}"/>'
+
+
+def _arm_bodies(arm: ArmParams, T_parent_0: np.ndarray, prefix: str, limits: bool) -> str:
+    """Nested link bodies of one arm; frame <0> at ``T_parent_0`` in the parent body."""
+    X, X_ee = (np.asarray(x, dtype=np.float64) for x in link_tree(arm))
+    com, inertia = (np.asarray(x, dtype=np.float64) for x in arm.link_inertia())
+    mass = np.asarray(arm.link_mass, np.float64)
+    r = np.asarray(arm.link_radius, np.float64)
+    L = np.asarray(arm.link_length, np.float64)
+    qmin, qmax = np.asarray(arm.q_min, np.float64), np.asarray(arm.q_max, np.float64)
+    opens, closes = [], []
+    for i in range(arm.n):
+        T = T_parent_0 @ X[i] if i == 0 else X[i]
+        rng = f' limited="true" range="{_f([qmin[i], qmax[i]])}"' if limits else ' limited="false"'
+        geom_from = [0.0, 0.0, com[i, 2] - L[i] / 2]
+        geom_to = [0.0, 0.0, com[i, 2] + L[i] / 2]
+        opens.append(
+            f'<body name="{prefix}link{i + 1}" {_pose(T)}>'
+            f'<joint name="{prefix}q{i + 1}" type="hinge" axis="0 0 1" pos="0 0 0"{rng}/>'
+            f"{_inertial(mass[i], com[i], inertia[i])}"
+            f'<geom type="cylinder" fromto="{_f(geom_from + geom_to)}" size="{_f(r[i])}"'
+            ' contype="0" conaffinity="0" mass="0"/>'
+        )
+        closes.append("</body>")
+    site = f'<site name="{prefix}ee" {_pose(X_ee)}/>'
+    return "".join(opens) + site + "".join(reversed(closes))
+
+
+def _header(name: str, g: float, timestep: float) -> str:
+    return (
+        f'<mujoco model="{name}"><compiler angle="radian" inertiafromgeom="false" autolimits="false"/>'
+        f'<option gravity="0 0 {g!r}" timestep="{timestep!r}" integrator="RK4">'
+        '<flag contact="disable"/></option>'
+    )
+
+
+def arm_mjcf(arm: ArmParams, *, limits: bool = False) -> str:
+    """The arm alone, its frame <0> at the world origin, no gravity; site ``ee`` is <n>."""
+    return (
+        _header("arm", 0.0, 1e-3)
+        + f"<worldbody>{_arm_bodies(arm, np.eye(4), '', limits)}</worldbody></mujoco>"
+    )
+
+
+def _base_T(arm: ArmParams) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = np.asarray(arm.b_R_0, np.float64)
+    T[:3, 3] = np.asarray(arm.b_p_0, np.float64)
+    return T
+
+
+def _vehicle_body(vehicle: Any, arm: ArmParams, prefix: str, pose: str, limits: bool, hull: Sequence[float]) -> str:
+    m = np.asarray(vehicle.mass, np.float64)
+    r_g = np.asarray(vehicle.r_g, np.float64)
+    I_g = np.asarray(vehicle.inertia, np.float64)
+    length, radius = hull
+    return (
+        f'<body name="{prefix}vehicle" {pose}><freejoint name="{prefix}base"/>'
+        f"{_inertial(m, r_g, I_g)}"
+        f'<geom type="cylinder" fromto="{_f([-length / 2, 0, 0, length / 2, 0, 0])}" size="{_f(radius)}"'
+        ' contype="0" conaffinity="0" mass="0"/>'
+        f"{_arm_bodies(arm, _base_T(arm), prefix, limits)}</body>"
+    )
+
+
+def iauv_mjcf(
+    vehicle: Any,
+    arm: ArmParams,
+    *,
+    g: float | None = None,
+    timestep: float = 1e-3,
+    limits: bool = False,
+    hull: Sequence[float] = (0.35, 0.105),
+) -> str:
+    """The I-AUV: a free-joint vehicle body (rigid part of ``vehicle``) carrying ``arm``.
+
+    Args:
+      vehicle: ``VehicleParams`` (mass, r_g, inertia used; M_A and damping are not MuJoCo's).
+      arm: ``ArmParams``; frame <0> at (b_p_0, b_R_0) in the vehicle body.
+      g: gravity in +z (NED down), m/s^2; default the vehicle's W/m; 0 to switch it off.
+      hull: (length, radius) of the visual hull cylinder, m.
+
+    qpos = [n_p_b (3), n_q_b wxyz (4), q (7)]; qvel = [n_v (3, world frame), b_omega (3), q_dot (7)].
+    """
+    gz = float(np.asarray(vehicle.weight) / np.asarray(vehicle.mass)) if g is None else float(g)
+    body = _vehicle_body(vehicle, arm, "", 'pos="0 0 0"', limits, hull)
+    return _header("iauv", gz, timestep) + f"<worldbody>{body}</worldbody></mujoco>"
+
+
+def swarm_mjcf(
+    vehicle: Any,
+    arm: ArmParams,
+    n_vehicles: int,
+    *,
+    object_mass: float,
+    object_inertia: Any,
+    object_size: Sequence[float],
+    vehicle_poses: Any,
+    grasps: Any,
+    object_pose: Any = None,
+    g: float | None = None,
+    timestep: float = 1e-3,
+    limits: bool = False,
+) -> str:
+    """Several I-AUVs whose grippers are welded to one free object (§7.3).
+
+    Args:
+      n_vehicles: number of I-AUVs (bodies ``v{k}_vehicle``, ``v{k}_link1..7``).
+      object_mass: kg.  object_inertia: (3, 3) about its CoM (its frame origin), kg m^2.
+      object_size: box half-sizes (3,), m, for the visual geom.
+      vehicle_poses: (n, 4, 4) initial vehicle poses in n.
+      grasps: (n, 4, 4) pose of each gripper frame <n> in the object frame (the weld).
+      object_pose: (4, 4) initial object pose in n (identity by default).
+    """
+    gz = float(np.asarray(vehicle.weight) / np.asarray(vehicle.mass)) if g is None else float(g)
+    poses = np.asarray(vehicle_poses, np.float64)
+    G = np.asarray(grasps, np.float64)
+    To = np.eye(4) if object_pose is None else np.asarray(object_pose, np.float64)
+    bodies = "".join(
+        _vehicle_body(vehicle, arm, f"v{k}_", _pose(poses[k]), limits, (0.35, 0.105)) for k in range(n_vehicles)
+    )
+    obj = (
+        f'<body name="object" {_pose(To)}><freejoint name="object_base"/>'
+        f"{_inertial(object_mass, np.zeros(3), object_inertia)}"
+        f'<geom type="box" size="{_f(object_size)}" contype="0" conaffinity="0" mass="0"/></body>'
+    )
+    # weld: body1 = link7 frame, body2 = object; relpose = object frame in link7's frame.
+    X_ee = np.asarray(link_tree(arm)[1], np.float64)
+    welds = []
+    for k in range(n_vehicles):
+        T_link7_obj = X_ee @ np.linalg.inv(G[k])
+        rel = np.concatenate([T_link7_obj[:3, 3], quat_from_matrix(T_link7_obj[:3, :3])])
+        welds.append(f'<weld name="grasp{k}" body1="v{k}_link{arm.n}" body2="object" relpose="{_f(rel)}"/>')
+    return (
+        _header("iauv_swarm", gz, timestep)
+        + f"<worldbody>{bodies}{obj}</worldbody><equality>{''.join(welds)}</equality></mujoco>"
+    )
