@@ -4,12 +4,12 @@ Imports nothing else of hippojax (DESIGN.md: one direction of imports). Write fo
 vehicle, then ``jax.vmap`` over vehicles and scenarios.
 """
 
-from hippojax.dynamics import _thrusters as thrusters
+from hippojax.dynamics import _thrusters as thrusters  # noqa: F401  (public sub-namespace)
 from hippojax.dynamics._integrators import METHODS as METHODS
 from hippojax.dynamics._integrators import integrate as integrate
+from hippojax.dynamics._kinematics import eta_dot as eta_dot
 from hippojax.dynamics._kinematics import euler_from_quat as euler_from_quat
 from hippojax.dynamics._kinematics import euler_rate_matrix as euler_rate_matrix
-from hippojax.dynamics._kinematics import eta_dot as eta_dot
 from hippojax.dynamics._kinematics import jacobian as jacobian
 from hippojax.dynamics._kinematics import quat_derivative as quat_derivative
 from hippojax.dynamics._kinematics import quat_from_euler as quat_from_euler
