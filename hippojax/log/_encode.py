@@ -1,0 +1,203 @@
+"""Vectorised message encoders: fixed-width foxglove JSON and fixed-layout ROS 2 CDR.
+
+A run's messages on one channel all have the same shape, so each channel's K messages are
+built as one (K, L) uint8 array with NumPy instead of K Python calls:
+
+* JSON: a template with the constant text (keys, frame ids) and fixed-width number fields.
+  Numbers are written in fixed point (positions to 1e-6 m, quaternions to 1e-9), right-aligned
+  and padded with spaces, which JSON allows between tokens and zstd removes. These topics are
+  for looking at; the exact float64 values travel in the lossless ``hippojax_msgs/msg/Series``
+  topics, which ``read_run`` reads.
+* CDR (little endian, the encapsulation ROS 2 uses): a layout with the alignment rules of
+  XCDR1 computed once per channel; strings (frame ids) are constant per channel.
+
+Frames: eta is the NED pose [x y z phi theta psi] (ZYX Euler, m and rad); the quaternion
+n_q_b is wxyz here and is written xyzw in every message, as Foxglove and ROS expect.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+__all__ = ["quat_wxyz_from_euler", "format_fixed", "JsonTemplate", "CdrLayout", "time_fields"]
+
+_SPACE = ord(" ")
+# "0000".."9999" as a (10000, 4) byte table: numbers are cut into 4-digit groups and looked up
+_LUT4 = np.frombuffer("".join(f"{i:04d}" for i in range(10000)).encode(), dtype=np.uint8).reshape(10000, 4)
+
+
+def quat_wxyz_from_euler(rpy: np.ndarray) -> np.ndarray:
+    """n_q_b (..., 4) wxyz from ZYX Euler angles rpy (..., 3) = [phi theta psi], rad (Fossen (1.3))."""
+    h = 0.5 * np.asarray(rpy, dtype=np.float64)
+    cr, sr = np.cos(h[..., 0]), np.sin(h[..., 0])
+    cp, sp = np.cos(h[..., 1]), np.sin(h[..., 1])
+    cy, sy = np.cos(h[..., 2]), np.sin(h[..., 2])
+    return np.stack(
+        [
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        ],
+        axis=-1,
+    )
+
+
+def format_fixed(values: np.ndarray, decimals: int, int_digits: int) -> np.ndarray:
+    """Fixed-point decimal text of each value, right-aligned, space-padded.
+
+    values: (M,) float.  Returns (M, 1 + int_digits + (decimals and 1 + decimals)) uint8, e.g.
+    ``"   -12.500000"``. Raises ValueError on non-finite values or ones with more integer digits.
+    """
+    v = np.asarray(values, dtype=np.float64).ravel()
+    if not np.isfinite(v).all():
+        raise ValueError("cannot write a non-finite number into a JSON message")
+    scale = 10**decimals
+    a = np.rint(np.abs(v) * scale).astype(np.int64)
+    ip = a // scale
+    if (ip >= 10**int_digits).any():
+        big = v[np.argmax(ip >= 10**int_digits)]
+        raise ValueError(f"value {big!r} has more than {int_digits} integer digits")
+    n_total = int_digits + decimals
+    n_groups = -(-n_total // 4)
+    digits = np.empty((v.shape[0], 4 * n_groups), dtype=np.uint8)
+    rest = a
+    for g in range(n_groups - 1, -1, -1):
+        digits[:, 4 * g : 4 * g + 4] = _LUT4[rest % 10000]
+        rest = rest // 10000
+    digits = digits[:, 4 * n_groups - n_total :]
+    width = 1 + int_digits + (1 + decimals if decimals else 0)
+    out = np.empty((v.shape[0], width), dtype=np.uint8)
+    out[:, 0] = _SPACE
+    out[:, 1 : 1 + int_digits] = digits[:, :int_digits]
+    if decimals:
+        out[:, 1 + int_digits] = ord(".")
+        out[:, 2 + int_digits :] = digits[:, int_digits:]
+    # number of integer digits shown: at least one ("0.5")
+    nd = np.ones(v.shape[0], dtype=np.int64)
+    for k in range(1, int_digits):
+        nd += ip >= 10**k
+    first = 1 + int_digits - nd  # column of the first shown digit
+    cols = np.arange(width)
+    out[cols[None, :] < first[:, None]] = _SPACE
+    neg = (v < 0) & (a != 0)
+    out[np.nonzero(neg)[0], first[neg] - 1] = ord("-")
+    return out
+
+
+def time_fields(t_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(sec, nsec) of int ns times; raises on negative times (foxglove and ROS times are unsigned)."""
+    t = np.asarray(t_ns, dtype=np.int64)
+    if (t < 0).any():
+        raise ValueError(f"log times must be >= 0 ns, got {int(t.min())}")
+    return t // 1_000_000_000, t % 1_000_000_000
+
+
+class JsonTemplate:
+    """A JSON message with constant text and fixed-width number holes.
+
+    Build with ``text(...)`` and ``number(name, decimals, int_digits)`` parts; ``encode(**cols)``
+    takes one (M,) array per number and returns the (M, L) uint8 messages.
+    """
+
+    def __init__(self) -> None:
+        self._parts: list[tuple[str, bytes | tuple[str, int, int]]] = []
+
+    def text(self, s: str) -> JsonTemplate:
+        self._parts.append(("text", s.encode()))
+        return self
+
+    def number(self, name: str, decimals: int, int_digits: int) -> JsonTemplate:
+        self._parts.append(("num", (name, decimals, int_digits)))
+        return self
+
+    def encode(self, m: int, cols: dict[str, np.ndarray]) -> np.ndarray:
+        pieces: list[np.ndarray] = []
+        for kind, item in self._parts:
+            if kind == "text":
+                pieces.append(np.broadcast_to(np.frombuffer(item, dtype=np.uint8), (m, len(item))))
+            else:
+                name, dec, nd = item
+                c = cols[name]
+                # a (M, W) uint8 column is already formatted (shared between templates)
+                pieces.append(c if c.dtype == np.uint8 and c.ndim == 2 else format_fixed(c, dec, nd))
+        return np.concatenate(pieces, axis=1)
+
+
+def json_str(s: str) -> str:
+    return json.dumps(s)
+
+
+class CdrLayout:
+    """A fixed CDR (little endian, XCDR1 alignment) message layout.
+
+    Offsets are relative to the byte after the 4-byte encapsulation header, as in ROS 2.
+    ``u32``/``i32``/``string`` parts may be constants; ``f64s(name, n)`` and ``time(name)`` are
+    filled per message by ``encode``.
+    """
+
+    def __init__(self) -> None:
+        self._buf = bytearray()
+        self._cols: list[tuple[str, str, int, int]] = []  # (name, kind, offset, n)
+
+    def _align(self, n: int) -> None:
+        while len(self._buf) % n:
+            self._buf.append(0)
+
+    def u32(self, value: int) -> CdrLayout:
+        self._align(4)
+        self._buf += int(value).to_bytes(4, "little")
+        return self
+
+    def string(self, s: str) -> CdrLayout:
+        b = s.encode() + b"\0"
+        self.u32(len(b))
+        self._buf += b
+        return self
+
+    def time(self, name: str) -> CdrLayout:
+        """builtin_interfaces/Time: int32 sec, uint32 nanosec, from int ns column ``name``."""
+        self._align(4)
+        self._cols.append((name, "time", len(self._buf), 1))
+        self._buf += bytes(8)
+        return self
+
+    def f64s(self, name: str, n: int) -> CdrLayout:
+        """n float64 from column ``name`` of shape (M, n) (or a constant (n,) array)."""
+        self._align(8)
+        self._cols.append((name, "f64", len(self._buf), n))
+        self._buf += bytes(8 * n)
+        return self
+
+    def f64_const(self, values) -> CdrLayout:
+        self._align(8)
+        self._buf += np.asarray(values, dtype="<f8").tobytes()
+        return self
+
+    def sequence_f64(self, name: str, n: int) -> CdrLayout:
+        """float64[] of a fixed length n per channel."""
+        self.u32(n)
+        return self.f64s(name, n) if n else self
+
+    @property
+    def size(self) -> int:
+        return 4 + len(self._buf)
+
+    def encode(self, m: int, cols: dict[str, np.ndarray]) -> np.ndarray:
+        out = np.empty((m, 4 + len(self._buf)), dtype=np.uint8)
+        out[:, :4] = (0, 1, 0, 0)  # CDR_LE encapsulation
+        out[:, 4:] = np.frombuffer(bytes(self._buf), dtype=np.uint8)
+        body = out[:, 4:]
+        for name, kind, off, n in self._cols:
+            if kind == "time":
+                sec, nsec = time_fields(cols[name])
+                if (sec > 0x7FFFFFFF).any():
+                    raise ValueError("log time beyond int32 seconds")
+                body[:, off : off + 4] = sec.astype("<i4").reshape(m, 1).view(np.uint8)
+                body[:, off + 4 : off + 8] = nsec.astype("<u4").reshape(m, 1).view(np.uint8)
+            else:
+                v = np.ascontiguousarray(np.broadcast_to(np.asarray(cols[name], dtype="<f8"), (m, n)))
+                body[:, off : off + 8 * n] = v.view(np.uint8).reshape(m, 8 * n)
+        return out

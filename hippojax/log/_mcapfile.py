@@ -1,0 +1,347 @@
+"""A small, fast MCAP writer: vectorised message blocks, zstd chunks, flush on demand.
+
+Why not ``mcap.writer.Writer`` for everything: it costs about 5 us of Python per message, and a
+5-vehicle, 10-minute run at 50 Hz is 300k+ messages, several times the simulation's own wall time.
+Here a block of K fixed-length messages on one channel becomes one NumPy structured array
+(record header + payload) and one slice of the message index, so the cost is per block.
+
+File layout (MCAP spec, https://mcap.dev/spec): magic, Header, then Schema/Channel/Metadata/
+Attachment records written straight to the data section as they arrive (so a file cut short still
+has them), Chunks each followed by their MessageIndex records, DataEnd, the summary section
+(schemas, channels, statistics, chunk/attachment/metadata indexes), summary offsets, Footer, magic.
+The non-hot records are serialised with ``mcap.records`` classes; only Message and MessageIndex
+records, the hot ones, are packed here.
+
+Inside a chunk, messages are grouped by channel, each group in time order; MCAP does not require a
+chunk's records to be in log-time order across channels (indexed readers sort with the message
+indexes), and grouping similar messages compresses better.
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+import time
+import zlib
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import zstandard
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
+from mcap.records import (
+    Attachment,
+    AttachmentIndex,
+    Channel,
+    Chunk,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Header,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
+    SummaryOffset,
+)
+
+__all__ = ["McapFile", "MAGIC"]
+
+MAGIC = b"\x89MCAP0\r\n"
+# opcode u8, record length u64, channel id u16, sequence u32, log time u64, publish time u64
+_MSG_HEADER = struct.Struct("<BQHIQQ")
+_MSG_HEADER_LEN = _MSG_HEADER.size  # 31
+_MSG_FIXED = _MSG_HEADER_LEN - 9  # bytes of a Message record's body before its data
+
+
+def _message_dtype(payload_len: int) -> np.dtype:
+    # numpy structured dtypes are packed (no alignment padding) unless align=True: exactly MCAP's layout
+    return np.dtype(
+        [
+            ("op", "u1"),
+            ("len", "<u8"),
+            ("ch", "<u2"),
+            ("seq", "<u4"),
+            ("log", "<u8"),
+            ("pub", "<u8"),
+            ("data", "u1", (payload_len,)),
+        ]
+    )
+
+
+class McapFile:
+    """Writes one MCAP file. Not thread-safe: the caller serialises access.
+
+    Args:
+      path: output file (created or truncated).
+      profile: the MCAP header profile ("" or "ros2").
+      library: the writer's name for the header.
+      chunk_size: close the open chunk once its uncompressed records reach this many bytes.
+      compression_level: zstd level of the chunks.
+      fsync: also ``os.fsync`` after each chunk (survives power loss, not only a killed process).
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        *,
+        profile: str = "",
+        library: str = "hippojax",
+        chunk_size: int = 1 << 20,
+        compression_level: int = 1,
+        fsync: bool = False,
+    ) -> None:
+        self.path = Path(path)
+        self._f = open(self.path, "wb")  # noqa: SIM115 - closed in finish()/close()
+        self._pos = 0
+        self._chunk_size = int(chunk_size)
+        self._zstd = zstandard.ZstdCompressor(level=compression_level)
+        self._fsync = fsync
+        self._rb = RecordBuilder()
+        self._schemas: dict[int, Schema] = {}
+        self._channels: dict[int, Channel] = {}
+        self._seq: dict[int, int] = defaultdict(int)
+        self._counts: dict[int, int] = defaultdict(int)
+        self._n_messages = 0
+        self._t_min: int | None = None
+        self._t_max = 0
+        self._chunk_indexes: list[ChunkIndex] = []
+        self._attachment_indexes: list[AttachmentIndex] = []
+        self._metadata_indexes: list[MetadataIndex] = []
+        self._reset_chunk()
+        self.pending_since: float | None = None  # time.monotonic() of the oldest message not yet in a written chunk
+        self.finished = False
+        self._write_raw(MAGIC)
+        Header(profile=profile, library=library).write(self._rb)
+        self._write_raw(self._rb.end())
+
+    # -- low level -------------------------------------------------------------------------------
+    def _write_raw(self, data: bytes | bytearray | memoryview) -> None:
+        self._f.write(data)
+        self._pos += len(data)
+
+    def _write_record(self, record) -> tuple[int, int]:
+        offset = self._pos
+        record.write(self._rb)
+        data = self._rb.end()
+        self._write_raw(data)
+        return offset, len(data)
+
+    def _reset_chunk(self) -> None:
+        self._parts: list[bytes] = []
+        self._chunk_len = 0
+        # channel id -> list of (log times, offsets in the uncompressed chunk) blocks
+        self._index: dict[int, list[tuple[np.ndarray, np.ndarray]]] = defaultdict(list)
+        self._chunk_t0: int | None = None
+        self._chunk_t1 = 0
+
+    # -- definitions -----------------------------------------------------------------------------
+    def add_schema(self, name: str, encoding: str, data: bytes) -> int:
+        sid = len(self._schemas) + 1
+        schema = Schema(id=sid, name=name, encoding=encoding, data=data)
+        self._schemas[sid] = schema
+        self._write_record(schema)
+        return sid
+
+    def add_channel(
+        self, topic: str, message_encoding: str, schema_id: int, metadata: dict[str, str] | None = None
+    ) -> int:
+        cid = len(self._channels) + 1
+        channel = Channel(
+            id=cid, topic=topic, message_encoding=message_encoding, schema_id=schema_id, metadata=dict(metadata or {})
+        )
+        self._channels[cid] = channel
+        self._write_record(channel)
+        return cid
+
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        offset, length = self._write_record(Metadata(name=name, metadata=dict(data)))
+        self._metadata_indexes.append(MetadataIndex(offset=offset, length=length, name=name))
+
+    def add_attachment(self, name: str, media_type: str, data: bytes, log_time: int = 0, create_time: int = 0) -> None:
+        att = Attachment(create_time=create_time, log_time=log_time, name=name, media_type=media_type, data=data)
+        offset, length = self._write_record(att)
+        self._attachment_indexes.append(
+            AttachmentIndex(
+                offset=offset,
+                length=length,
+                create_time=create_time,
+                log_time=log_time,
+                data_size=len(data),
+                name=name,
+                media_type=media_type,
+            )
+        )
+
+    # -- messages --------------------------------------------------------------------------------
+    def _note_times(self, t_min: int, t_max: int, n: int, channel_id: int) -> None:
+        self._t_min = t_min if self._t_min is None else min(self._t_min, t_min)
+        self._t_max = max(self._t_max, t_max)
+        self._chunk_t0 = t_min if self._chunk_t0 is None else min(self._chunk_t0, t_min)
+        self._chunk_t1 = max(self._chunk_t1, t_max)
+        self._counts[channel_id] += n
+        self._n_messages += n
+        if self.pending_since is None:
+            self.pending_since = time.monotonic()
+
+    def add_messages(self, channel_id: int, log_times: np.ndarray, payloads: np.ndarray) -> None:
+        """Adds K messages of one fixed length on one channel, split over chunks of ``chunk_size``.
+
+        log_times: (K,) int64 ns, non-decreasing.  payloads: (K, L) uint8, one row per message.
+        """
+        log_times = np.asarray(log_times, dtype=np.int64)
+        k = int(log_times.shape[0])
+        if payloads.ndim != 2 or payloads.shape[0] != k or payloads.dtype != np.uint8:
+            raise ValueError(f"payloads must be ({k}, L) uint8, got {payloads.shape} {payloads.dtype}")
+        if k == 0:
+            return
+        length = payloads.shape[1]
+        rec = np.empty(k, dtype=_message_dtype(length))
+        rec["op"] = int(Opcode.MESSAGE)
+        rec["len"] = _MSG_FIXED + length
+        rec["ch"] = channel_id
+        seq0 = self._seq[channel_id]
+        rec["seq"] = (seq0 + np.arange(k, dtype=np.uint64)) & 0xFFFFFFFF
+        self._seq[channel_id] = seq0 + k
+        rec["log"] = log_times
+        rec["pub"] = log_times
+        rec["data"] = payloads
+        size = rec.dtype.itemsize
+        i = 0
+        while i < k:
+            room = max(1, (self._chunk_size - self._chunk_len) // size)
+            j = min(k, i + room)
+            offsets = self._chunk_len + np.arange(j - i, dtype=np.uint64) * np.uint64(size)
+            self._index[channel_id].append((log_times[i:j], offsets))
+            data = rec[i:j].tobytes()
+            self._parts.append(data)
+            self._chunk_len += len(data)
+            self._note_times(int(log_times[i:j].min()), int(log_times[i:j].max()), j - i, channel_id)
+            if self._chunk_len >= self._chunk_size:
+                self.flush()
+            i = j
+
+    def add_message(self, channel_id: int, log_time: int, data: bytes) -> None:
+        """Adds one message of any length."""
+        log_time = int(log_time)
+        seq = self._seq[channel_id] & 0xFFFFFFFF
+        self._seq[channel_id] += 1
+        offset = self._chunk_len
+        rec = _MSG_HEADER.pack(int(Opcode.MESSAGE), _MSG_FIXED + len(data), channel_id, seq, log_time, log_time) + data
+        self._index[channel_id].append((np.array([log_time], np.int64), np.array([offset], np.uint64)))
+        self._parts.append(rec)
+        self._chunk_len += len(rec)
+        self._note_times(log_time, log_time, 1, channel_id)
+        if self._chunk_len >= self._chunk_size:
+            self.flush()
+
+    def flush(self) -> None:
+        """Closes the open chunk (if any), writes it with its message indexes, and hands it to the OS."""
+        if self._chunk_len:
+            self._write_chunk()
+        self._f.flush()
+        if self._fsync:
+            os.fsync(self._f.fileno())
+        self.pending_since = None
+
+    def _write_chunk(self) -> None:
+        raw = b"".join(self._parts)
+        compressed = self._zstd.compress(raw)
+        chunk = Chunk(
+            compression="zstd",
+            data=compressed,
+            message_start_time=int(self._chunk_t0 or 0),
+            message_end_time=int(self._chunk_t1),
+            uncompressed_crc=zlib.crc32(raw),
+            uncompressed_size=len(raw),
+        )
+        chunk_start, chunk_length = self._write_record(chunk)
+        index_offsets: dict[int, int] = {}
+        index_start = self._pos
+        for cid in sorted(self._index):
+            blocks = self._index[cid]
+            times = np.concatenate([b[0] for b in blocks]).astype(np.uint64)
+            offsets = np.concatenate([b[1] for b in blocks])
+            order = np.argsort(times, kind="stable")
+            pairs = np.stack([times[order], offsets[order]], axis=1).astype("<u8")
+            body = pairs.tobytes()
+            index_offsets[cid] = self._pos
+            self._write_raw(struct.pack("<BQHI", int(Opcode.MESSAGE_INDEX), 2 + 4 + len(body), cid, len(body)) + body)
+        self._chunk_indexes.append(
+            ChunkIndex(
+                message_start_time=chunk.message_start_time,
+                message_end_time=chunk.message_end_time,
+                chunk_start_offset=chunk_start,
+                chunk_length=chunk_length,
+                message_index_offsets=index_offsets,
+                message_index_length=self._pos - index_start,
+                compression="zstd",
+                compressed_size=len(compressed),
+                uncompressed_size=len(raw),
+            )
+        )
+        self._reset_chunk()
+
+    # -- end -------------------------------------------------------------------------------------
+    @property
+    def message_count(self) -> int:
+        return self._n_messages
+
+    def finish(self) -> None:
+        """Writes the last chunk, the summary and the footer, and closes the file."""
+        if self.finished:
+            return
+        if self._chunk_len:
+            self._write_chunk()
+        self._write_record(DataEnd(data_section_crc=0))
+        summary_start = self._pos
+        rb = RecordBuilder()
+        offsets: list[SummaryOffset] = []
+
+        def group(opcode: Opcode, records) -> None:
+            start = rb.count
+            for r in records:
+                r.write(rb)
+            if rb.count > start:
+                offsets.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + start,
+                                             group_length=rb.count - start))
+
+        stats = Statistics(
+            message_count=self._n_messages,
+            schema_count=len(self._schemas),
+            channel_count=len(self._channels),
+            attachment_count=len(self._attachment_indexes),
+            metadata_count=len(self._metadata_indexes),
+            chunk_count=len(self._chunk_indexes),
+            message_start_time=int(self._t_min or 0),
+            message_end_time=int(self._t_max),
+            channel_message_counts=dict(self._counts),
+        )
+        group(Opcode.SCHEMA, self._schemas.values())
+        group(Opcode.CHANNEL, self._channels.values())
+        group(Opcode.STATISTICS, [stats])
+        group(Opcode.CHUNK_INDEX, self._chunk_indexes)
+        group(Opcode.ATTACHMENT_INDEX, self._attachment_indexes)
+        group(Opcode.METADATA_INDEX, self._metadata_indexes)
+        summary_offset_start = summary_start + rb.count
+        for o in offsets:
+            o.write(rb)
+        summary = rb.end()
+        crc = zlib.crc32(summary)
+        crc = zlib.crc32(struct.pack("<BQQQ", int(Opcode.FOOTER), 20, summary_start, summary_offset_start), crc)
+        self._write_raw(summary)
+        Footer(summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=crc).write(self._rb)
+        self._write_raw(self._rb.end())
+        self._write_raw(MAGIC)
+        self._f.flush()
+        if self._fsync:
+            os.fsync(self._f.fileno())
+        self._f.close()
+        self.finished = True
+
+    def close_unfinished(self) -> None:
+        """Closes the file without a summary (what a crash leaves, minus the open chunk); for tests and aborts."""
+        if not self.finished:
+            self._f.close()
+            self.finished = True
