@@ -69,13 +69,15 @@ def iter_messages(path: str | os.PathLike, topics: list[str] | None = None
     p = Path(path)
     if has_summary(p):
         with open(p, "rb") as f:
+            n = 0
             try:
-                reader = make_reader(f)
-                yield from reader.iter_messages(topics=topics)
+                for item in make_reader(f).iter_messages(topics=topics):
+                    n += 1
+                    yield item
                 return
-            except _TAIL_ERRORS as e:  # a damaged summary: fall back to the linear pass below
-                bad = e
-        del bad
+            except Exception:  # noqa: BLE001 - a damaged summary or chunk
+                if n:  # what came so far was good; a linear pass would repeat it
+                    return
     with open(p, "rb") as f:
         reader = NonSeekingReader(f, validate_crcs=True)
         it = reader.iter_messages(topics=topics, log_time_order=False)
@@ -84,7 +86,7 @@ def iter_messages(path: str | os.PathLike, topics: list[str] | None = None
                 item = next(it)
             except StopIteration:
                 return
-            except _TAIL_ERRORS:
+            except Exception:  # noqa: BLE001 - any reader error marks the torn tail (zstd, CRC, short read)
                 return
             yield item
 

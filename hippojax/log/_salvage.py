@@ -10,11 +10,9 @@ attachments are copied as they are; message times, sequence numbers and bytes ar
 from __future__ import annotations
 
 import os
-import struct
 from pathlib import Path
 from typing import Any
 
-from mcap.exceptions import McapError
 from mcap.records import Attachment, Channel, Footer, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
@@ -22,8 +20,6 @@ from mcap.writer import CompressionType, Writer
 from hippojax.log._reader import McapReadError, _check_magic
 
 __all__ = ["salvage"]
-
-_TAIL_ERRORS = (McapError, EOFError, struct.error, ValueError, OSError, MemoryError)
 
 
 def salvage(in_path: str | os.PathLike, out_path: str | os.PathLike, *, chunk_size: int = 1 << 20) -> dict[str, Any]:
@@ -55,53 +51,60 @@ def salvage(in_path: str | os.PathLike, out_path: str | os.PathLike, *, chunk_si
             w.start(profile=profile, library="hippojax.log.salvage")
             return w
 
-        try:
-            for rec in StreamReader(fin, validate_crcs=True).records:
-                if isinstance(rec, Header):
-                    if writer is None:
-                        writer = start(rec.profile)
-                    continue
+        records = iter(StreamReader(fin, validate_crcs=True).records)
+        while True:
+            # any error of the reader (torn record, bad CRC, zstd data corruption) ends the readable part;
+            # errors of the writer below are real and propagate
+            try:
+                rec = next(records)
+            except StopIteration:
+                break
+            except Exception as e:  # noqa: BLE001
+                counts["error"] = f"{type(e).__name__}: {e}".strip()
+                break
+            if isinstance(rec, Header):
                 if writer is None:
-                    writer = start()
-                if isinstance(rec, Schema):
-                    if rec.id not in schema_map and rec.id != 0:
-                        pending_schemas[rec.id] = rec
-                elif isinstance(rec, Channel):
-                    if rec.id in channel_map:
-                        continue
-                    sid = 0
-                    if rec.schema_id:
-                        if rec.schema_id not in schema_map:
-                            s = pending_schemas[rec.schema_id]
-                            schema_map[rec.schema_id] = writer.register_schema(s.name, s.encoding, s.data)
-                            counts["schemas"] += 1
-                        sid = schema_map[rec.schema_id]
-                    channel_map[rec.id] = writer.register_channel(rec.topic, rec.message_encoding, sid,
-                                                                  dict(rec.metadata))
-                    topics[rec.id] = rec.topic
-                    counts["channels"] += 1
-                elif isinstance(rec, Message):
-                    if rec.channel_id not in channel_map:
-                        continue  # a message before its channel: not valid MCAP, nothing to attach it to
-                    writer.add_message(channel_map[rec.channel_id], rec.log_time, rec.data, rec.publish_time,
-                                       rec.sequence)
-                    counts["messages"] += 1
-                    topic = topics[rec.channel_id]
-                    counts["per_topic"][topic] = counts["per_topic"].get(topic, 0) + 1
-                    first = counts["first_log_time_ns"]
-                    counts["first_log_time_ns"] = rec.log_time if first is None else min(first, rec.log_time)
-                    last = counts["last_log_time_ns"]
-                    counts["last_log_time_ns"] = rec.log_time if last is None else max(last, rec.log_time)
-                elif isinstance(rec, Metadata):
-                    writer.add_metadata(rec.name, dict(rec.metadata))
-                    counts["metadata"] += 1
-                elif isinstance(rec, Attachment):
-                    writer.add_attachment(rec.create_time, rec.log_time, rec.name, rec.media_type, rec.data)
-                    counts["attachments"] += 1
-                elif isinstance(rec, Footer):
-                    counts["complete"] = True
-        except _TAIL_ERRORS as e:
-            counts["error"] = f"{type(e).__name__}: {e}".strip()
+                    writer = start(rec.profile)
+                continue
+            if writer is None:
+                writer = start()
+            if isinstance(rec, Schema):
+                if rec.id not in schema_map and rec.id != 0:
+                    pending_schemas[rec.id] = rec
+            elif isinstance(rec, Channel):
+                if rec.id in channel_map:
+                    continue
+                sid = 0
+                if rec.schema_id:
+                    if rec.schema_id not in schema_map:
+                        s = pending_schemas[rec.schema_id]
+                        schema_map[rec.schema_id] = writer.register_schema(s.name, s.encoding, s.data)
+                        counts["schemas"] += 1
+                    sid = schema_map[rec.schema_id]
+                channel_map[rec.id] = writer.register_channel(rec.topic, rec.message_encoding, sid,
+                                                              dict(rec.metadata))
+                topics[rec.id] = rec.topic
+                counts["channels"] += 1
+            elif isinstance(rec, Message):
+                if rec.channel_id not in channel_map:
+                    continue  # a message before its channel: not valid MCAP, nothing to attach it to
+                writer.add_message(channel_map[rec.channel_id], rec.log_time, rec.data, rec.publish_time,
+                                   rec.sequence)
+                counts["messages"] += 1
+                topic = topics[rec.channel_id]
+                counts["per_topic"][topic] = counts["per_topic"].get(topic, 0) + 1
+                first = counts["first_log_time_ns"]
+                counts["first_log_time_ns"] = rec.log_time if first is None else min(first, rec.log_time)
+                last = counts["last_log_time_ns"]
+                counts["last_log_time_ns"] = rec.log_time if last is None else max(last, rec.log_time)
+            elif isinstance(rec, Metadata):
+                writer.add_metadata(rec.name, dict(rec.metadata))
+                counts["metadata"] += 1
+            elif isinstance(rec, Attachment):
+                writer.add_attachment(rec.create_time, rec.log_time, rec.name, rec.media_type, rec.data)
+                counts["attachments"] += 1
+            elif isinstance(rec, Footer):
+                counts["complete"] = True
         if writer is None:
             writer = start()
         writer.finish()
