@@ -1,0 +1,22 @@
+"""Vehicle + arm multibody dynamics with per-body hydrodynamics (thesis §5.1.2), and
+closed chains of several I-AUVs holding one object (§7.3, DAE (5.15)).
+"""
+
+from hippojax.dynamics.multibody._dynamics import bias_forces as bias_forces
+from hippojax.dynamics.multibody._dynamics import body_poses as body_poses
+from hippojax.dynamics.multibody._dynamics import body_transforms as body_transforms
+from hippojax.dynamics.multibody._dynamics import derivative as derivative
+from hippojax.dynamics.multibody._dynamics import end_effector_jacobian as end_effector_jacobian
+from hippojax.dynamics.multibody._dynamics import end_effector_pose as end_effector_pose
+from hippojax.dynamics.multibody._dynamics import end_effector_twist as end_effector_twist
+from hippojax.dynamics.multibody._dynamics import forward_dynamics as forward_dynamics
+from hippojax.dynamics.multibody._dynamics import inverse_dynamics as inverse_dynamics
+from hippojax.dynamics.multibody._dynamics import kinetic_energy as kinetic_energy
+from hippojax.dynamics.multibody._dynamics import mass_matrix as mass_matrix
+from hippojax.dynamics.multibody._dynamics import qdot as qdot
+from hippojax.dynamics.multibody._dynamics import rollout as rollout
+from hippojax.dynamics.multibody._dynamics import step as step
+from hippojax.dynamics.multibody._params import LinkDrag as LinkDrag
+from hippojax.dynamics.multibody._params import MultibodyParams as MultibodyParams
+from hippojax.dynamics.multibody._params import cylinder_drag as cylinder_drag
+from hippojax.dynamics.multibody._params import strip_added_mass as strip_added_mass

@@ -1,0 +1,317 @@
+"""Vehicle + arm multibody dynamics in reduced coordinates (thesis §5.1.2).
+
+Generalised coordinates: q = [n_p_b (3), n_q_b wxyz (4), joint angles (n)], velocities
+v = [nu (6, Fossen order [u v w p q r], body frame), joint rates (n)]. Inside, spatial
+vectors are angular first in body coordinates (``_spatial``); the boundary converts.
+
+Equation of motion, H(q) v_dot + C(q, v) = [tau_b; tau_q]:
+* H by the composite-rigid-body algorithm over I_i = I_RB,i + M_A,i: each body's added
+  mass inside its spatial inertia (exact, no acceleration feedback);
+* C by recursive Newton-Euler with v_dot = 0; the force on body i is
+    I_RB a + v x* I_RB v + M_A (a - c_dot) + v_r x* M_A v_r + X_h^T D(v_h) v_h - f_restoring,
+  with the current c_i = [0, E_i V_c] seen by body i, v_r = v - c its relative twist
+  (Kirchhoff's equations in the relative velocity: C_A(nu_r) nu_r of Fossen, (5.17)-(5.20)),
+  c_dot = [0, -w x c_lin] its body-frame rate (the current is constant in n), v_h the
+  relative twist in the body's hydrodynamic frame (drag (5.24)-(5.25)), and weight and
+  buoyancy at each body's CG and CB. For one body this is exactly Fossen's
+  M_RB nu_dot + C_RB(nu) nu + M_A nu_r_dot + C_A(nu_r) nu_r + D nu_r + g = tau, the
+  core's :func:`hippojax.dynamics.accel`.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+
+from hippojax.types import Array
+
+from .._integrators import integrate
+from .._kinematics import quat_derivative, quat_normalize, rotation_matrix_from_quat
+from ._params import MultibodyParams
+from ._spatial import crf_apply, crm_apply, from_fossen_matrix, motion_transform, rot_z, to_fossen
+
+__all__ = [
+    "body_transforms",
+    "body_poses",
+    "mass_matrix",
+    "bias_forces",
+    "forward_dynamics",
+    "kinetic_energy",
+    "end_effector_pose",
+    "end_effector_twist",
+    "end_effector_jacobian",
+    "derivative",
+    "step",
+    "rollout",
+    "rk4_rolled",
+    "inverse_dynamics",
+    "qdot",
+]
+
+_S = (2,)  # hinge about body z: motion subspace e_wz (angular first)
+
+
+def _joint_X(mp: MultibodyParams, qj: Array) -> list[Array]:
+    """^iX_lambda(i) = Rz(q_i)-turned placement, (6, 6) each."""
+    out = []
+    for i in range(mp.n_joints):
+        R = mp.R_tree[i] @ rot_z(qj[i])
+        out.append(motion_transform(R, mp.p_tree[i]))
+    return out
+
+
+def body_transforms(mp: MultibodyParams, q: Array) -> tuple[Array, Array]:
+    """World poses of every body.
+
+    Args:
+      q: (7+n,) generalised coordinates.
+
+    Returns:
+      R: (N, 3, 3) n_R_i.  p: (N, 3) body origins in n, m.
+    """
+    R0 = rotation_matrix_from_quat(q[3:7])
+    Rs, ps = [R0], [q[:3]]
+    for i in range(mp.n_joints):
+        Rl = mp.R_tree[i] @ rot_z(q[7 + i])
+        ps.append(ps[-1] + Rs[-1] @ mp.p_tree[i])
+        Rs.append(Rs[-1] @ Rl)
+    return jnp.stack(Rs), jnp.stack(ps)
+
+
+def body_poses(mp: MultibodyParams, q: Array) -> Array:
+    """(N, 4, 4) homogeneous world poses of the bodies (vehicle first)."""
+    R, p = body_transforms(mp, q)
+    N = R.shape[0]
+    T = jnp.zeros((N, 4, 4), q.dtype).at[:, :3, :3].set(R).at[:, :3, 3].set(p)
+    return T.at[:, 3, 3].set(jnp.ones(N, q.dtype))
+
+
+def _velocities(mp: MultibodyParams, Xs: list[Array], v: Array) -> list[Array]:
+    vb = [to_fossen(v[:6])]
+    for i in range(mp.n_joints):
+        vi = Xs[i] @ vb[-1]
+        vb.append(vi.at[2].add(v[6 + i]))
+    return vb
+
+
+def mass_matrix(mp: MultibodyParams, q: Array) -> Array:
+    """Joint-space mass matrix H(q) (CRBA), added mass included; Fossen order at the base.
+
+    Args:
+      q: (7+n,) generalised coordinates.
+
+    Returns:
+      (6+n, 6+n) symmetric positive definite, kg, kg m, kg m^2.
+    """
+    with jax.named_scope("multibody_crba"):
+        n = mp.n_joints
+        Xs = _joint_X(mp, q[7:])
+        Ic = [mp.inertia_rb[i] + mp.added_mass[i] for i in range(n + 1)]
+        for i in range(n, 0, -1):
+            Ic[i - 1] = Ic[i - 1] + Xs[i - 1].T @ Ic[i] @ Xs[i - 1]
+        # column i of H: the composite inertia's force F_i carried down the chain;
+        # entry (j, i) for j < i is S_j^T F_i in body j, the base block is F_i in body 0.
+        cols = []
+        for i in range(1, n + 1):
+            F = Ic[i][:, _S[0]]
+            col = [None] * (n + 1)
+            col[i] = F[_S[0]]
+            j = i
+            while j > 1:
+                F = Xs[j - 1].T @ F
+                j -= 1
+                col[j] = F[_S[0]]
+            F = Xs[0].T @ F
+            cols.append((F, col))
+        if n == 0:
+            return from_fossen_matrix(Ic[0])
+        B = jnp.stack([F for F, _ in cols], axis=1)  # (6, n)
+        Hq = jnp.stack([jnp.stack([cols[max(i, j)][1][min(i, j) + 1] for j in range(n)]) for i in range(n)])
+        H = jnp.block([[Ic[0], B], [B.T, Hq]])
+        return from_fossen_matrix(H)
+
+
+def _rnea(mp: MultibodyParams, q: Array, v: Array, vdot: Array, current: Array | None) -> Array:
+    """Inverse dynamics minus the external hydro/gravity forces: angular-first at the base."""
+    n = mp.n_joints
+    Xs = _joint_X(mp, q[7:])
+    # world-to-body rotations from the chain's own transforms (no second FK pass)
+    E = [rotation_matrix_from_quat(q[3:7]).T]
+    for i in range(n):
+        E.append(Xs[i][:3, :3] @ E[-1])
+    vb = _velocities(mp, Xs, v)
+    ab = [to_fossen(vdot[:6])]
+    for i in range(n):
+        ai = Xs[i] @ ab[-1] + crm_apply(vb[i + 1], jnp.zeros(6, q.dtype).at[2].set(v[6 + i]))
+        ab.append(ai.at[2].add(vdot[6 + i]))
+    fs = []
+    for i in range(n + 1):
+        Ri = E[i].T
+        e_z = E[i][:, 2]  # NED down in body i
+        vi, ai = vb[i], ab[i]
+        I_rb, M_A = mp.inertia_rb[i], mp.added_mass[i]
+        f = I_rb @ ai + crf_apply(vi, I_rb @ vi)
+        if current is None:
+            vr, cdot = vi, jnp.zeros(6, q.dtype)
+        else:
+            c_lin = Ri.T @ current
+            vr = vi - jnp.concatenate([jnp.zeros(3, q.dtype), c_lin])
+            cdot = jnp.concatenate([jnp.zeros(3, q.dtype), -jnp.cross(vi[:3], c_lin)])
+        f = f + M_A @ (ai - cdot) + crf_apply(vr, M_A @ vr)
+        vh = mp.X_hydro[i] @ vr
+        fh = mp.D_lin[i] @ vh + (mp.D_quad[i] * jnp.abs(vh)[None, :]) @ vh
+        f = f + mp.X_hydro[i].T @ fh
+        fg = mp.weight[i] * e_z
+        fb = -mp.buoyancy[i] * e_z
+        f_rest = jnp.concatenate([jnp.cross(mp.r_g[i], fg) + jnp.cross(mp.r_b[i], fb), fg + fb])
+        fs.append(f - f_rest)
+    tau_j = [None] * n
+    for i in range(n, 0, -1):
+        tau_j[i - 1] = fs[i][_S[0]]
+        fs[i - 1] = fs[i - 1] + Xs[i - 1].T @ fs[i]
+    return jnp.concatenate([fs[0]] + ([jnp.stack(tau_j)] if n else []))
+
+
+def bias_forces(mp: MultibodyParams, q: Array, v: Array, current: Array | None = None) -> Array:
+    """C(q, v): Coriolis/centripetal (rigid and added mass), drag, weight and buoyancy.
+
+    Args:
+      q: (7+n,) coordinates.  v: (6+n,) velocities (nu in Fossen order, joint rates).
+      current: (3,) ocean current in n, m/s (constant, irrotational), or None.
+
+    Returns:
+      (6+n,) generalised force with H v_dot = tau - C; Fossen order at the base.
+    """
+    with jax.named_scope("multibody_rnea"):
+        return to_fossen(_rnea(mp, q, v, jnp.zeros_like(v), current))
+
+
+def inverse_dynamics(mp: MultibodyParams, q: Array, v: Array, vdot: Array, current: Array | None = None) -> Array:
+    """tau = H v_dot + C: (6+n,) body wrench (Fossen order) and joint torques."""
+    return to_fossen(_rnea(mp, q, v, vdot, current))
+
+
+def forward_dynamics(
+    mp: MultibodyParams, q: Array, v: Array, tau: Array, current: Array | None = None
+) -> Array:
+    """v_dot = H^{-1} (tau - C).
+
+    Args:
+      q: (7+n,) coordinates.  v: (6+n,) velocities.
+      tau: (6+n,) [body wrench on the vehicle at its origin (Fossen order, N, N m); joint torques, N m].
+      current: (3,) current in n, m/s, or None.
+
+    Returns:
+      (6+n,) [nu_dot (body-frame derivative, Fossen order); joint accelerations].
+    """
+    with jax.named_scope("multibody_forward_dynamics"):
+        H = mass_matrix(mp, q)
+        rhs = tau - bias_forces(mp, q, v, current)
+        L = jnp.linalg.cholesky(H)
+        return jax.scipy.linalg.cho_solve((L, True), rhs)
+
+
+def kinetic_energy(mp: MultibodyParams, q: Array, v: Array) -> Array:
+    """T = v^T H v / 2, added mass included (the fluid's kinetic energy), J."""
+    return 0.5 * v @ mass_matrix(mp, q) @ v
+
+
+def end_effector_pose(mp: MultibodyParams, q: Array) -> Array:
+    """(4, 4) world pose of the end-effector frame <n> (in the last link)."""
+    R, p = body_transforms(mp, q)
+    T = jnp.eye(4, dtype=q.dtype)
+    return T.at[:3, :3].set(R[-1] @ mp.R_ee).at[:3, 3].set(p[-1] + R[-1] @ mp.p_ee)
+
+
+def end_effector_twist(mp: MultibodyParams, q: Array, v: Array) -> Array:
+    """(6,) [linear velocity of the end-effector point, angular velocity], both in n."""
+    Xs = _joint_X(mp, q[7:])
+    vb = _velocities(mp, Xs, v)
+    R, _ = body_transforms(mp, q)
+    w, u = vb[-1][:3], vb[-1][3:]
+    return jnp.concatenate([R[-1] @ (u + jnp.cross(w, mp.p_ee)), R[-1] @ w])
+
+
+def end_effector_jacobian(mp: MultibodyParams, q: Array) -> Array:
+    """(6, 6+n) J with [p_dot_e; w_e] (in n) = J v: vehicle and arm together."""
+    return jax.jacfwd(lambda v: end_effector_twist(mp, q, v))(jnp.zeros(mp.nv, q.dtype))
+
+
+def qdot(mp: MultibodyParams, q: Array, v: Array) -> Array:
+    """Coordinate rates (7+n,) from velocities (6+n,)."""
+    R = rotation_matrix_from_quat(q[3:7])
+    return jnp.concatenate([R @ v[:3], quat_derivative(q[3:7], v[3:6]), v[6:]])
+
+
+def derivative(mp: MultibodyParams, x: Array, tau: Array, current: Array | None = None) -> Array:
+    """x_dot of x = [q (7+n), v (6+n)]: (13+2n,) -> (13+2n,)."""
+    nq = mp.nq
+    q, v = x[:nq], x[nq:]
+    return jnp.concatenate([qdot(mp, q, v), forward_dynamics(mp, q, v, tau, current)])
+
+
+_RK4_A = (0.0, 0.5, 0.5, 1.0)
+_RK4_B = (1 / 6, 1 / 3, 1 / 3, 1 / 6)
+
+
+def rk4_rolled(f, x: Array, dt: Array) -> Array:
+    """Classical RK4 with its four stages in a ``lax.scan``: the same arithmetic as
+    ``integrate(..., "rk4")`` but the vector field is compiled once, not four times
+    (the multibody field is large; XLA's CPU compile time was the bottleneck)."""
+    coeffs = jnp.asarray([_RK4_A, _RK4_B], x.dtype).T  # (4, 2)
+
+    def stage(carry, ab):
+        acc, k = carry
+        k = f(x + (ab[0] * dt) * k)
+        return (acc + (ab[1] * dt) * k, k), None
+
+    (x1, _), _ = jax.lax.scan(stage, (x, jnp.zeros_like(x)), coeffs)
+    return x1
+
+
+def step(
+    mp: MultibodyParams, x: Array, tau: Array, dt: Array | float, method: str = "rk4", current: Array | None = None
+) -> Array:
+    """One integrator step of x = [q, v] (input held); the quaternion is renormalised.
+
+    ``method``: "rk4" (stages rolled, :func:`rk4_rolled`), or any of the core's
+    integrators ("euler", "semi_implicit_euler", "dopri5", "rk4_unrolled").
+    """
+    with jax.named_scope(f"multibody_step_{method}"):
+        f = lambda s: derivative(mp, s, tau, current)
+        dt = jnp.asarray(dt, x.dtype)
+        if method == "rk4":
+            x1 = rk4_rolled(f, x, dt)
+        else:
+            x1 = integrate(f, x, dt, "rk4" if method == "rk4_unrolled" else method, split=mp.nq)
+        return x1.at[3:7].set(quat_normalize(x1[3:7]))
+
+
+@partial(jax.jit, static_argnames=("method",))
+def _rollout(mp, x0, taus, dt, current, method):
+    def body(x, tau):
+        x1 = step(mp, x, tau, dt, method, current)
+        return x1, x1
+
+    _, xs = jax.lax.scan(body, x0, taus)
+    return jnp.concatenate([x0[None], xs], axis=0)
+
+
+def rollout(
+    mp: MultibodyParams,
+    x0: Array,
+    taus: Array,
+    dt: Array | float,
+    method: str = "rk4",
+    current: Array | None = None,
+) -> Array:
+    """T steps with ``lax.scan``. x0: (13+2n,), taus: (T, 6+n) -> (T+1, 13+2n)."""
+    x0 = jnp.asarray(x0)
+    if x0.shape != (mp.nq + mp.nv,):
+        raise ValueError(f"x0 must have shape ({mp.nq + mp.nv},), got {x0.shape}")
+    taus = jnp.asarray(taus, x0.dtype)
+    if taus.ndim != 2 or taus.shape[1] != mp.nv:
+        raise ValueError(f"taus must have shape (T, {mp.nv}), got {taus.shape}")
+    return _rollout(mp, x0, taus, jnp.asarray(dt, x0.dtype), current, method)
