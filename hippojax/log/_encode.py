@@ -17,6 +17,7 @@ n_q_b is wxyz here and is written xyzw in every message, as Foxglove and ROS exp
 
 from __future__ import annotations
 
+import functools
 import json
 
 import numpy as np
@@ -25,7 +26,7 @@ __all__ = ["quat_wxyz_from_euler", "format_fixed", "JsonTemplate", "CdrLayout", 
 
 _SPACE = ord(" ")
 # "0000".."9999" as a (10000, 4) byte table: numbers are cut into 4-digit groups and looked up
-_LUT4 = np.frombuffer("".join(f"{i:04d}" for i in range(10000)).encode(), dtype=np.uint8).reshape(10000, 4)
+_LUT4_U32 = np.frombuffer("".join(f"{i:04d}" for i in range(10000)).encode(), dtype="<u4")
 
 
 def quat_wxyz_from_euler(rpy: np.ndarray) -> np.ndarray:
@@ -45,6 +46,25 @@ def quat_wxyz_from_euler(rpy: np.ndarray) -> np.ndarray:
     )
 
 
+@functools.cache
+def _adjust_table(decimals: int, int_digits: int) -> np.ndarray:
+    """Byte offsets, added mod 256, that turn zero-padded digits into right-aligned, signed text.
+
+    Row (nd - 1) * 2 + neg, for nd integer digits shown: leading "0" (0x30) -> " " (0x20), and the
+    column before the first digit -> "-" (0x2D) when negative. One gather and one add per block.
+    """
+    width = 1 + int_digits + (1 + decimals if decimals else 0)
+    table = np.zeros((2 * int_digits, width), dtype=np.uint8)
+    for nd in range(1, int_digits + 1):
+        first = 1 + int_digits - nd
+        for neg in (0, 1):
+            row = table[(nd - 1) * 2 + neg]
+            row[1:first] = 0xF0  # -0x10
+            if neg:
+                row[first - 1] = (int(row[first - 1]) + 0x0D) % 256
+    return table
+
+
 def format_fixed(values: np.ndarray, decimals: int, int_digits: int) -> np.ndarray:
     """Fixed-point decimal text of each value, right-aligned, space-padded.
 
@@ -54,36 +74,33 @@ def format_fixed(values: np.ndarray, decimals: int, int_digits: int) -> np.ndarr
     v = np.asarray(values, dtype=np.float64).ravel()
     if not np.isfinite(v).all():
         raise ValueError("cannot write a non-finite number into a JSON message")
+    m = v.shape[0]
     scale = 10**decimals
     a = np.rint(np.abs(v) * scale).astype(np.int64)
-    ip = a // scale
-    if (ip >= 10**int_digits).any():
-        big = v[np.argmax(ip >= 10**int_digits)]
+    if (a >= 10**int_digits * scale).any():
+        big = v[np.argmax(a >= 10**int_digits * scale)]
         raise ValueError(f"value {big!r} has more than {int_digits} integer digits")
     n_total = int_digits + decimals
     n_groups = -(-n_total // 4)
-    digits = np.empty((v.shape[0], 4 * n_groups), dtype=np.uint8)
+    groups = np.empty((m, n_groups), dtype="<u4")
     rest = a
     for g in range(n_groups - 1, -1, -1):
-        digits[:, 4 * g : 4 * g + 4] = _LUT4[rest % 10000]
-        rest = rest // 10000
-    digits = digits[:, 4 * n_groups - n_total :]
+        groups[:, g] = _LUT4_U32[rest % 10000]
+        if g:
+            rest = rest // 10000
+    digits = groups.view(np.uint8)[:, 4 * n_groups - n_total :]
     width = 1 + int_digits + (1 + decimals if decimals else 0)
-    out = np.empty((v.shape[0], width), dtype=np.uint8)
+    out = np.empty((m, width), dtype=np.uint8)
     out[:, 0] = _SPACE
     out[:, 1 : 1 + int_digits] = digits[:, :int_digits]
     if decimals:
         out[:, 1 + int_digits] = ord(".")
         out[:, 2 + int_digits :] = digits[:, int_digits:]
-    # number of integer digits shown: at least one ("0.5")
-    nd = np.ones(v.shape[0], dtype=np.int64)
-    for k in range(1, int_digits):
-        nd += ip >= 10**k
-    first = 1 + int_digits - nd  # column of the first shown digit
-    cols = np.arange(width)
-    out[cols[None, :] < first[:, None]] = _SPACE
-    neg = (v < 0) & (a != 0)
-    out[np.nonzero(neg)[0], first[neg] - 1] = ord("-")
+    idx = (v < 0) & (a != 0)  # no "-0.000000"
+    idx = idx.astype(np.int64)
+    for k in range(1, int_digits):  # 2 * (number of integer digits shown - 1)
+        idx += 2 * (a >= 10**k * scale)
+    out += _adjust_table(decimals, int_digits)[idx]
     return out
 
 
@@ -117,13 +134,18 @@ class JsonTemplate:
         pieces: list[np.ndarray] = []
         for kind, item in self._parts:
             if kind == "text":
-                pieces.append(np.broadcast_to(np.frombuffer(item, dtype=np.uint8), (m, len(item))))
+                pieces.append(np.frombuffer(item, dtype=np.uint8)[None, :])
             else:
                 name, dec, nd = item
                 c = cols[name]
                 # a (M, W) uint8 column is already formatted (shared between templates)
                 pieces.append(c if c.dtype == np.uint8 and c.ndim == 2 else format_fixed(c, dec, nd))
-        return np.concatenate(pieces, axis=1)
+        out = np.empty((m, sum(p.shape[1] for p in pieces)), dtype=np.uint8)
+        c = 0
+        for p in pieces:
+            out[:, c : c + p.shape[1]] = p  # constant text broadcasts over the rows
+            c += p.shape[1]
+        return out
 
 
 def json_str(s: str) -> str:

@@ -311,30 +311,36 @@ class McapLogWriter:
             tpl = self._template(("ft", "ned", child), lambda c=child: _frame_transform_template("ned", c))
             self._file.add_messages(cid, t, tpl.encode(k, cols))
 
-    def _write_static(self, t0: int) -> None:
-        """world -> ned, and (foxglove) the scene entities, at t0 and every scene period."""
-        t = np.array([t0], np.int64)
-        q = np.array([WORLD_FROM_NED_XYZW])
+    def _write_static(self, t: np.ndarray) -> None:
+        """world -> ned and (foxglove) the scene entities at the times t (K,): t0 and every scene period."""
+        k = t.shape[0]
+        q = np.tile(WORLD_FROM_NED_XYZW, (k, 1))
         if self.ros2:
             lay = self._template(
                 ("tf_static",),
                 lambda: CdrLayout().u32(1).time("t").string("world").string("ned").f64s("p", 3).f64s("q", 4),
             )
             cid = self._channel("/tf_static", "tf2_msgs/msg/TFMessage", transient_local=True)
-            self._file.add_messages(cid, t, lay.encode(1, {"t": t, "p": np.zeros((1, 3)), "q": q}))
+            self._file.add_messages(cid, t, lay.encode(k, {"t": t, "p": np.zeros((k, 3)), "q": q}))
             return
         tpl = self._template(("ft", "world", "ned"), lambda: _frame_transform_template("world", "ned"))
         cid = self._channel("/tf", "foxglove.FrameTransform")
-        self._file.add_messages(cid, t, tpl.encode(1, _cols(t, np.zeros((1, 1, 3)), q[:, None])[0]))
-        self._file.add_message(self._channel("/scene", "foxglove.SceneUpdate"), t0,
-                               json.dumps(self.scene_update(t0), separators=(",", ":")).encode())
+        self._file.add_messages(cid, t, tpl.encode(k, _cols(t, np.zeros((k, 1, 3)), q[:, None])[0]))
+        # the scene differs between times only in its stamps: serialise once, substitute the stamps
+        marker = '"sec":4294967295,"nsec":999999999'
+        text = json.dumps(self.scene_update(4294967295 * _S + 999999999), separators=(",", ":"))
+        cid = self._channel("/scene", "foxglove.SceneUpdate")
+        for ti in t.tolist():
+            sec, nsec = divmod(ti, _S)
+            self._file.add_message(cid, ti, text.replace(marker, f'"sec":{sec},"nsec":{nsec}').encode())
 
     def _static_until(self, t_end: int) -> None:
-        if self._next_scene_ns is None:
+        if self._next_scene_ns is None or self._next_scene_ns > t_end:
             return
-        while self._next_scene_ns <= t_end:
-            self._write_static(self._next_scene_ns)
-            self._next_scene_ns += self.scene_period_ns
+        n = (t_end - self._next_scene_ns) // self.scene_period_ns + 1
+        t = self._next_scene_ns + np.arange(n, dtype=np.int64) * self.scene_period_ns
+        self._write_static(t)
+        self._next_scene_ns = int(t[-1]) + self.scene_period_ns
 
     def _start(self, t0: int) -> None:
         if self._next_scene_ns is None:
