@@ -2,6 +2,8 @@
 closed chains of several I-AUVs holding one object (§7.3, DAE (5.15)).
 """
 
+from hippojax.dynamics.multibody import _closed as closed  # noqa: F401  (the closed-chain namespace)
+from hippojax.dynamics.multibody._closed import ClosedChain as ClosedChain
 from hippojax.dynamics.multibody._dynamics import bias_forces as bias_forces
 from hippojax.dynamics.multibody._dynamics import body_poses as body_poses
 from hippojax.dynamics.multibody._dynamics import body_transforms as body_transforms

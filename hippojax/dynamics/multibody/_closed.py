@@ -1,0 +1,203 @@
+"""Closed chains (thesis §7.3): several I-AUVs whose grippers rigidly hold one object.
+
+Each I-AUV k is the tree of :mod:`._dynamics` (same parameters, ``vmap`` over k); the
+object is a single free body with its own hydrodynamics (a ``MultibodyParams`` without
+arm). The rigid grasp k (6 constraints) says the gripper frame <n> of I-AUV k coincides
+with the object's grasp frame G_k:
+
+  psi_k = [p_e,k - (p_o + R_o p_g,k);  vee-part of R_e,k (R_o R_g,k)^T]   (world frame)
+
+The DAE (5.15), with the erratum fixed: its off-diagonal blocks are the constraint
+Jacobian J = d psi / d q (mapping velocities to the constraint rate), not (d psi/dq) q_dot,
+and gamma collects the velocity terms:
+
+  [H  J^T] [ v_dot ]   [tau - C]
+  [J   0 ] [-lambda] = [ gamma ],  gamma = -J_dot v - 2 alpha J v - beta^2 psi
+
+with Baumgarte stabilisation (alpha, beta) pulling the drift of psi back to zero. It is
+solved by the Schur complement (J H^-1 J^T) lambda = gamma - J H^-1 (tau - C), H being
+block-diagonal over the I-AUVs and the object.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+
+from hippojax.types import Array, pytree_dataclass
+
+from .._kinematics import rotation_matrix_from_quat, skew
+from ._dynamics import bias_forces, end_effector_pose, end_effector_twist, mass_matrix, qdot, rk4_rolled
+from ._params import MultibodyParams
+
+__all__ = ["ClosedChain", "constraint_violation", "constraint_velocity", "derivative", "step", "rollout", "grasps_from"]
+
+
+@pytree_dataclass
+class ClosedChain:
+    """K I-AUVs rigidly holding one object.
+
+    Fields:
+      robot: MultibodyParams of one I-AUV (shared by all K).
+      obj: MultibodyParams of the object (no arm).
+      R_g: (K, 3, 3), p_g: (K, 3): each gripper frame in the object frame (the grasp).
+      alpha, beta: () Baumgarte gains, 1/s.
+    """
+
+    robot: MultibodyParams
+    obj: MultibodyParams
+    R_g: Array
+    p_g: Array
+    alpha: Array
+    beta: Array
+
+
+def _vee_skew(A: Array) -> Array:
+    W = 0.5 * (A - A.T)
+    return jnp.stack([W[2, 1], W[0, 2], W[1, 0]])
+
+
+def grasps_from(robot: MultibodyParams, qs: Array, q_obj: Array) -> tuple[Array, Array]:
+    """Grasp frames that make the current configuration exact: (R_g (K,3,3), p_g (K,3))."""
+    R_o = rotation_matrix_from_quat(q_obj[3:7])
+    T = jax.vmap(lambda q: end_effector_pose(robot, q))(qs)
+    R_g = jnp.einsum("ji,kjl->kil", R_o, T[:, :3, :3])
+    p_g = jnp.einsum("ji,kj->ki", R_o, T[:, :3, 3] - q_obj[None, :3])
+    return R_g, p_g
+
+
+def constraint_violation(cc: ClosedChain, qs: Array, q_obj: Array) -> Array:
+    """psi: (K, 6) [position error (m), rotation error (rad, small-angle)] in n."""
+    R_o = rotation_matrix_from_quat(q_obj[3:7])
+
+    def one(q, R_g, p_g):
+        T = end_effector_pose(cc.robot, q)
+        p_err = T[:3, 3] - (q_obj[:3] + R_o @ p_g)
+        r_err = _vee_skew(T[:3, :3] @ (R_o @ R_g).T)
+        return jnp.concatenate([p_err, r_err])
+
+    return jax.vmap(one)(qs, cc.R_g, cc.p_g)
+
+
+def _object_grasp_twist(q_obj: Array, v_obj: Array, p_g: Array) -> Array:
+    R_o = rotation_matrix_from_quat(q_obj[3:7])
+    w = R_o @ v_obj[3:6]
+    return jnp.concatenate([R_o @ v_obj[:3] + jnp.cross(w, R_o @ p_g), w])
+
+
+def constraint_velocity(cc: ClosedChain, qs: Array, vs: Array, q_obj: Array, v_obj: Array) -> Array:
+    """J v: (K, 6) relative twist of each gripper and its grasp frame, in n."""
+    ee = jax.vmap(lambda q, v: end_effector_twist(cc.robot, q, v))(qs, vs)
+    obj = jax.vmap(lambda p: _object_grasp_twist(q_obj, v_obj, p))(cc.p_g)
+    return ee - obj
+
+
+def _object_jacobian(q_obj: Array, p_g: Array) -> Array:
+    """d(grasp twist)/d v_obj: (6, 6)."""
+    R_o = rotation_matrix_from_quat(q_obj[3:7])
+    z = jnp.zeros((3, 3), q_obj.dtype)
+    return jnp.block([[R_o, -skew(R_o @ p_g) @ R_o], [z, R_o]])
+
+
+def accelerations(
+    cc: ClosedChain, qs: Array, vs: Array, q_obj: Array, v_obj: Array, taus: Array, tau_obj: Array,
+    current: Array | None = None,
+) -> tuple[Array, Array, Array]:
+    """Solves the DAE (5.15) for the accelerations and the multipliers.
+
+    Args:
+      qs: (K, 14), vs: (K, 13): I-AUV coordinates and velocities (see ``_dynamics``).
+      q_obj: (7,), v_obj: (6,): the object's pose and body twist.
+      taus: (K, 13) vehicle wrenches and joint torques; tau_obj: (6,) wrench on the object.
+
+    Returns:
+      vdots (K, 13), vdot_obj (6,), lam (K, 6): grasp wrenches [force, torque] on the grippers, in n.
+    """
+    K = qs.shape[0]
+    robot = cc.robot
+    H = jax.vmap(lambda q: mass_matrix(robot, q))(qs)
+    rhs = taus - jax.vmap(lambda q, v: bias_forces(robot, q, v, current))(qs, vs)
+    H_o = mass_matrix(cc.obj, q_obj)
+    rhs_o = tau_obj - bias_forces(cc.obj, q_obj, v_obj, current)
+    J_r = _robot_jacobians(robot, qs)  # (K, 6, 13)
+    J_o = -jax.vmap(lambda p: _object_jacobian(q_obj, p))(cc.p_g)  # (K, 6, 6)
+    # J_dot v: the constraint rate's change along the motion with v held (jvp in q)
+    qd_r = jax.vmap(lambda q, v: qdot(robot, q, v))(qs, vs)
+    qd_o = qdot(cc.obj, q_obj, v_obj)
+    _, Jdot_v = jax.jvp(lambda a, b: constraint_velocity(cc, a, vs, b, v_obj), (qs, q_obj), (qd_r, qd_o))
+    psi = constraint_violation(cc, qs, q_obj)
+    Jv = constraint_velocity(cc, qs, vs, q_obj, v_obj)
+    gamma = -Jdot_v - 2 * cc.alpha * Jv - cc.beta**2 * psi  # (K, 6)
+    L = jnp.linalg.cholesky(H)
+    L_o = jnp.linalg.cholesky(H_o)
+    solve_r = jax.vmap(lambda Lk, b: jax.scipy.linalg.cho_solve((Lk, True), b))
+    Hinv_JrT = solve_r(L, jnp.swapaxes(J_r, 1, 2))  # (K, 13, 6)
+    a_r = solve_r(L, rhs)  # (K, 13)
+    JoT = jnp.concatenate([J_o[k].T for k in range(K)], axis=1)  # (6, 6K)
+    Hinv_JoT = jax.scipy.linalg.cho_solve((L_o, True), JoT)  # (6, 6K)
+    a_o = jax.scipy.linalg.cho_solve((L_o, True), rhs_o)
+    # Schur complement A = J H^-1 J^T: block-diagonal robot part plus the dense object part
+    A_r = jnp.einsum("kij,kjl->kil", J_r, Hinv_JrT)  # (K, 6, 6)
+    Jo_all = jnp.concatenate([J_o[k] for k in range(K)], axis=0)  # (6K, 6)
+    A = Jo_all @ Hinv_JoT + jax.scipy.linalg.block_diag(*[A_r[k] for k in range(K)])
+    b = gamma.reshape(-1) - (jnp.einsum("kij,kj->ki", J_r, a_r).reshape(-1) + Jo_all @ a_o)
+    lam = jnp.linalg.solve(A, b)  # (6K,)
+    lam_k = lam.reshape(K, 6)
+    vdots = a_r + jnp.einsum("kij,kj->ki", Hinv_JrT, lam_k)
+    vdot_o = a_o + Hinv_JoT @ lam
+    return vdots, vdot_o, lam_k
+
+
+def _robot_jacobians(robot: MultibodyParams, qs: Array) -> Array:
+    def one(q):
+        return jax.jacfwd(lambda v: end_effector_twist(robot, q, v))(jnp.zeros(robot.nv, q.dtype))
+
+    return jax.vmap(one)(qs)
+
+
+def derivative(cc: ClosedChain, x: Array, taus: Array, tau_obj: Array, current: Array | None = None) -> Array:
+    """x_dot of the flat state x = [K x (q (14), v (13)), q_obj (7), v_obj (6)]."""
+    K = taus.shape[0]
+    nq, nv = cc.robot.nq, cc.robot.nv
+    xr = x[: K * (nq + nv)].reshape(K, nq + nv)
+    qs, vs = xr[:, :nq], xr[:, nq:]
+    q_o, v_o = x[K * (nq + nv): K * (nq + nv) + 7], x[K * (nq + nv) + 7:]
+    vdots, vdot_o, _ = accelerations(cc, qs, vs, q_o, v_o, taus, tau_obj, current)
+    qd = jax.vmap(lambda q, v: qdot(cc.robot, q, v))(qs, vs)
+    return jnp.concatenate([jnp.concatenate([qd, vdots], axis=1).reshape(-1), qdot(cc.obj, q_o, v_o), vdot_o])
+
+
+def step(cc: ClosedChain, x: Array, taus: Array, tau_obj: Array, dt: Array, current: Array | None = None) -> Array:
+    """One RK4 step of the closed chain; every quaternion renormalised."""
+    K = taus.shape[0]
+    nq, nv = cc.robot.nq, cc.robot.nv
+    x1 = rk4_rolled(lambda s: derivative(cc, s, taus, tau_obj, current), x, dt)
+    xr = x1[: K * (nq + nv)].reshape(K, nq + nv)
+    qn = xr[:, 3:7] / jnp.linalg.norm(xr[:, 3:7], axis=1, keepdims=True)
+    xr = xr.at[:, 3:7].set(qn)
+    o = K * (nq + nv)
+    qo = x1[o + 3: o + 7]
+    return jnp.concatenate([xr.reshape(-1), x1[o: o + 3], qo / jnp.linalg.norm(qo), x1[o + 7:]])
+
+
+@partial(jax.jit, static_argnames=("steps",))
+def rollout(cc: ClosedChain, x0: Array, taus: Array, tau_obj: Array, dt: Array, steps: int,
+            current: Array | None = None) -> tuple[Array, Array]:
+    """``steps`` RK4 steps with constant inputs.
+
+    Returns:
+      x_final (flat state), and the max |position part of psi| (m) per step, (steps,).
+    """
+    K = taus.shape[0]
+    nq, nv = cc.robot.nq, cc.robot.nv
+
+    def body(x, _):
+        x1 = step(cc, x, taus, tau_obj, dt, current)
+        xr = x1[: K * (nq + nv)].reshape(K, nq + nv)
+        o = K * (nq + nv)
+        psi = constraint_violation(cc, xr[:, :nq], x1[o: o + 7])
+        return x1, jnp.max(jnp.linalg.norm(psi[:, :3], axis=1))
+
+    return jax.lax.scan(body, x0, None, length=steps)
