@@ -40,7 +40,8 @@ def _simulate(n_vehicles: int, steps: int):
 
 def run(sizes: list[int] | None = None, *, steps: int = 30000, repeats: int = 3) -> list[dict]:
     """One row per (vehicle count, variant): ``name``, ``batch`` (vehicles), ``steps``, ``wall_s`` (logging),
-    ``sim_wall_s``, ``fraction`` (= wall_s / sim_wall_s), ``messages``, ``bytes``, ``messages_per_s``."""
+    ``sim_wall_s``, ``fraction`` (= wall_s / sim_wall_s), the same in process CPU seconds (``cpu_s``,
+    ``sim_cpu_s``, ``cpu_fraction``), ``messages``, ``bytes``, ``messages_per_s``."""
     import jax
 
     from hippojax.log import RunRecord, write_run
@@ -49,26 +50,28 @@ def run(sizes: list[int] | None = None, *, steps: int = 30000, repeats: int = 3)
     for n in sizes or [5]:
         fn, x0, taus = _simulate(n, steps)
         xs = jax.block_until_ready(fn(x0, taus))  # compile and first run, excluded
-        sim_times = []
+        sim_times, sim_cpu = [], []
         for _ in range(repeats):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             xs = jax.block_until_ready(fn(x0, taus))
             sim_times.append(time.perf_counter() - t0)
+            sim_cpu.append(time.process_time() - c0)
         sim = statistics.median(sim_times)
         if not np.isfinite(np.asarray(xs)).all():
             raise FloatingPointError("the benchmark rollout went non-finite")
         t_ns = np.arange(steps + 1, dtype=np.int64) * int(_DT * 1e9)
         for ros2 in (False, True):
-            times, size, n_msgs = [], 0, 0
+            times, cpu, size, n_msgs = [], [], 0, 0
             with tempfile.TemporaryDirectory() as d:
                 path = os.path.join(d, "bench.mcap")
                 for _ in range(repeats):
-                    t0 = time.perf_counter()
+                    t0, c0 = time.perf_counter(), time.process_time()
                     x = np.asarray(xs).transpose(1, 0, 2)  # (T+1, N, 12) on the host
                     rec = RunRecord(t_ns=t_ns, vehicle_names=[f"auv{i}" for i in range(n)], eta=x[..., :6],
                                     nu=x[..., 6:], metadata={"benchmark": "hippojax._bench.log"})
                     write_run(path, rec, ros2=ros2)
                     times.append(time.perf_counter() - t0)
+                    cpu.append(time.process_time() - c0)
                     size = os.path.getsize(path)
                 from mcap.reader import make_reader
 
@@ -82,6 +85,10 @@ def run(sizes: list[int] | None = None, *, steps: int = 30000, repeats: int = 3)
                 "wall_s": wall,
                 "sim_wall_s": sim,
                 "fraction": wall / sim,
+                # CPU seconds of the process (all threads): less sensitive than wall time to a loaded host
+                "cpu_s": statistics.median(cpu),
+                "sim_cpu_s": statistics.median(sim_cpu),
+                "cpu_fraction": statistics.median(cpu) / statistics.median(sim_cpu),
                 "messages": n_msgs,
                 "bytes": size,
                 "messages_per_s": n_msgs / wall,

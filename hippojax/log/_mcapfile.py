@@ -15,12 +15,17 @@ records, the hot ones, are packed here.
 Inside a chunk, messages are grouped by channel, each group in time order; MCAP does not require a
 chunk's records to be in log-time order across channels (indexed readers sort with the message
 indexes), and grouping similar messages compresses better.
+
+Compression, CRCs and file writes run on one I/O thread, in submission order, so that on a
+multi-core host zstd (which releases the GIL) overlaps with encoding; ``flush`` waits for it.
 """
 
 from __future__ import annotations
 
 import os
+import queue
 import struct
+import threading
 import time
 import zlib
 from collections import defaultdict
@@ -91,6 +96,7 @@ class McapFile:
         chunk_size: int = 1 << 20,
         compression_level: int = 1,
         fsync: bool = False,
+        io_thread: bool = True,
     ) -> None:
         self.path = Path(path)
         self._f = open(self.path, "wb")  # noqa: SIM115 - closed in finish()/close()
@@ -113,8 +119,43 @@ class McapFile:
         self.pending_since: float | None = None  # time.monotonic() of the oldest message not yet in a written chunk
         self.finished = False
         self._write_raw(MAGIC)
-        Header(profile=profile, library=library).write(self._rb)
-        self._write_raw(self._rb.end())
+        self._write_record(Header(profile=profile, library=library))
+        self._error: BaseException | None = None
+        self._queue: queue.Queue | None = None
+        self._worker: threading.Thread | None = None
+        if io_thread:
+            # compression, CRCs and file writes run here, beside the encoding (zstd releases the GIL)
+            self._queue = queue.Queue(maxsize=4)
+            self._worker = threading.Thread(target=self._work, name="mcap-io", daemon=True)
+            self._worker.start()
+
+    # -- the I/O worker: every file write goes through _io, in submission order ------------------
+    def _work(self) -> None:
+        while True:
+            fn = self._queue.get()
+            try:
+                if fn is None:
+                    return
+                if self._error is None:
+                    fn()
+            except BaseException as e:  # noqa: BLE001 - handed to the caller on its next call
+                self._error = e
+            finally:
+                self._queue.task_done()
+
+    def _io(self, fn) -> None:
+        if self._error is not None:
+            raise self._error
+        if self._queue is None:
+            fn()
+        else:
+            self._queue.put(fn)
+
+    def _drain(self) -> None:
+        if self._queue is not None:
+            self._queue.join()
+        if self._error is not None:
+            raise self._error
 
     # -- low level -------------------------------------------------------------------------------
     def _write_raw(self, data: bytes | bytearray | memoryview) -> None:
@@ -141,7 +182,7 @@ class McapFile:
         sid = len(self._schemas) + 1
         schema = Schema(id=sid, name=name, encoding=encoding, data=data)
         self._schemas[sid] = schema
-        self._write_record(schema)
+        self._io(lambda: self._write_record(schema))
         return sid
 
     def add_channel(
@@ -152,16 +193,26 @@ class McapFile:
             id=cid, topic=topic, message_encoding=message_encoding, schema_id=schema_id, metadata=dict(metadata or {})
         )
         self._channels[cid] = channel
-        self._write_record(channel)
+        self._io(lambda: self._write_record(channel))
         return cid
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
-        offset, length = self._write_record(Metadata(name=name, metadata=dict(data)))
-        self._metadata_indexes.append(MetadataIndex(offset=offset, length=length, name=name))
+        record = Metadata(name=name, metadata=dict(data))
+
+        def write() -> None:
+            offset, length = self._write_record(record)
+            self._metadata_indexes.append(MetadataIndex(offset=offset, length=length, name=name))
+
+        self._io(write)
 
     def add_attachment(self, name: str, media_type: str, data: bytes, log_time: int = 0, create_time: int = 0) -> None:
         att = Attachment(create_time=create_time, log_time=log_time, name=name, media_type=media_type, data=data)
+        self._io(lambda: self._write_attachment(att))
+
+    def _write_attachment(self, att: Attachment) -> None:
         offset, length = self._write_record(att)
+        create_time, log_time, name, media_type = att.create_time, att.log_time, att.name, att.media_type
+        data = att.data
         self._attachment_indexes.append(
             AttachmentIndex(
                 offset=offset,
@@ -219,7 +270,7 @@ class McapFile:
             self._chunk_len += len(data)
             self._note_times(int(log_times[i:j].min()), int(log_times[i:j].max()), j - i, channel_id)
             if self._chunk_len >= self._chunk_size:
-                self.flush()
+                self._close_chunk()
             i = j
 
     def add_message(self, channel_id: int, log_time: int, data: bytes) -> None:
@@ -234,33 +285,44 @@ class McapFile:
         self._chunk_len += len(rec)
         self._note_times(log_time, log_time, 1, channel_id)
         if self._chunk_len >= self._chunk_size:
-            self.flush()
+            self._close_chunk()
 
     def flush(self) -> None:
-        """Closes the open chunk (if any), writes it with its message indexes, and hands it to the OS."""
-        if self._chunk_len:
-            self._write_chunk()
+        """Closes the open chunk (if any), writes it with its message indexes, and hands it to the OS.
+
+        Waits for the I/O worker: when this returns, everything added so far is in the OS's hands.
+        """
+        self._close_chunk()
+        self._drain()
         self._f.flush()
         if self._fsync:
             os.fsync(self._f.fileno())
         self.pending_since = None
 
-    def _write_chunk(self) -> None:
+    def _close_chunk(self) -> None:
+        """Hands the open chunk to the I/O worker (``pending_since`` stays until ``flush``)."""
+        if not self._chunk_len:
+            return
         raw = b"".join(self._parts)
+        index, t0, t1 = self._index, int(self._chunk_t0 or 0), int(self._chunk_t1)
+        self._reset_chunk()
+        self._io(lambda: self._write_chunk(raw, index, t0, t1))
+
+    def _write_chunk(self, raw: bytes, index: dict, t0: int, t1: int) -> None:
         compressed = self._zstd.compress(raw)
         chunk = Chunk(
             compression="zstd",
             data=compressed,
-            message_start_time=int(self._chunk_t0 or 0),
-            message_end_time=int(self._chunk_t1),
+            message_start_time=t0,
+            message_end_time=t1,
             uncompressed_crc=zlib.crc32(raw),
             uncompressed_size=len(raw),
         )
         chunk_start, chunk_length = self._write_record(chunk)
         index_offsets: dict[int, int] = {}
         index_start = self._pos
-        for cid in sorted(self._index):
-            blocks = self._index[cid]
+        for cid in sorted(index):
+            blocks = index[cid]
             times = np.concatenate([b[0] for b in blocks]).astype(np.uint64)
             offsets = np.concatenate([b[1] for b in blocks])
             order = np.argsort(times, kind="stable")
@@ -281,7 +343,6 @@ class McapFile:
                 uncompressed_size=len(raw),
             )
         )
-        self._reset_chunk()
 
     # -- end -------------------------------------------------------------------------------------
     @property
@@ -292,8 +353,18 @@ class McapFile:
         """Writes the last chunk, the summary and the footer, and closes the file."""
         if self.finished:
             return
-        if self._chunk_len:
-            self._write_chunk()
+        self._close_chunk()
+        self._io(self._write_summary)
+        if self._queue is not None:
+            self._queue.put(None)
+            self._worker.join()
+            self._queue = None
+        self.finished = True
+        self._f.close()
+        if self._error is not None:
+            raise self._error
+
+    def _write_summary(self) -> None:
         self._write_record(DataEnd(data_section_crc=0))
         summary_start = self._pos
         rb = RecordBuilder()
@@ -337,11 +408,13 @@ class McapFile:
         self._f.flush()
         if self._fsync:
             os.fsync(self._f.fileno())
-        self._f.close()
-        self.finished = True
 
     def close_unfinished(self) -> None:
         """Closes the file without a summary (what a crash leaves, minus the open chunk); for tests and aborts."""
         if not self.finished:
+            if self._queue is not None:
+                self._queue.put(None)
+                self._worker.join()
+                self._queue = None
             self._f.close()
             self.finished = True
