@@ -4,7 +4,8 @@ The issue-5 target: logging a 5-vehicle, 10-minute run at 50 Hz (30000 steps) co
 simulation's wall time. The simulation is ``hippojax.dynamics.rollout`` (RK4, dt = 0.02 s) of
 FeelHippo under ``jax.vmap`` over the vehicles with a constant wrench, compiled once, timed blocked.
 Logging is ``hippojax.log.write_run`` of the resulting trajectory (eta and nu of every vehicle and
-step, device-to-host copy included) in the foxglove JSON variant and the ROS 2 variant. Each row
+step, device-to-host copy included) in the foxglove JSON variant, the ROS 2 variant, and the JSON
+variant with its viewing topics at 10 Hz. Each row
 gives both wall times (medians of ``repeats``), the fraction, message count and file size.
 """
 
@@ -60,7 +61,9 @@ def run(sizes: list[int] | None = None, *, steps: int = 30000, repeats: int = 3)
         if not np.isfinite(np.asarray(xs)).all():
             raise FloatingPointError("the benchmark rollout went non-finite")
         t_ns = np.arange(steps + 1, dtype=np.int64) * int(_DT * 1e9)
-        for ros2 in (False, True):
+        # full rate in both variants, and the foxglove topics thinned to 10 Hz (lossless topics at 50 Hz)
+        for label, ros2, viz_hz in (("foxglove_json", False, None), ("ros2", True, None),
+                                    ("foxglove_json_viz10hz", False, 10.0)):
             times, cpu, size, n_msgs = [], [], 0, 0
             with tempfile.TemporaryDirectory() as d:
                 path = os.path.join(d, "bench.mcap")
@@ -69,7 +72,7 @@ def run(sizes: list[int] | None = None, *, steps: int = 30000, repeats: int = 3)
                     x = np.asarray(xs).transpose(1, 0, 2)  # (T+1, N, 12) on the host
                     rec = RunRecord(t_ns=t_ns, vehicle_names=[f"auv{i}" for i in range(n)], eta=x[..., :6],
                                     nu=x[..., 6:], metadata={"benchmark": "hippojax._bench.log"})
-                    write_run(path, rec, ros2=ros2)
+                    write_run(path, rec, ros2=ros2, viz_rate_hz=viz_hz)
                     times.append(time.perf_counter() - t0)
                     cpu.append(time.process_time() - c0)
                     size = os.path.getsize(path)
@@ -79,7 +82,7 @@ def run(sizes: list[int] | None = None, *, steps: int = 30000, repeats: int = 3)
                     n_msgs = make_reader(f).get_summary().statistics.message_count
             wall = statistics.median(times)
             rows.append({
-                "name": "log/write_run_ros2" if ros2 else "log/write_run_foxglove_json",
+                "name": f"log/write_run_{label}",
                 "batch": n,
                 "steps": steps,
                 "wall_s": wall,

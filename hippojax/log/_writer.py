@@ -171,6 +171,8 @@ class McapLogWriter:
       compression_level: zstd level.  fsync: also fsync on each flush.
       scene_period_s: how often (log time) the scene entities are repeated.
       gravity: m/s^2, for the specific force in the ROS 2 Imu messages of ``write_record``.
+      viz_rate_hz: write the vehicles' viewing topics (/tf, /<vehicle>/pose, odom, imu) at most this often
+        (log time); None writes every state. The lossless /hippojax topics always keep every state.
     """
 
     def __init__(
@@ -189,6 +191,7 @@ class McapLogWriter:
         fsync: bool = False,
         scene_period_s: float = 1.0,
         gravity: float = 9.81,
+        viz_rate_hz: float | None = None,
     ) -> None:
         names = [str(n) for n in vehicle_names]
         if len(set(names)) != len(names) or not names:
@@ -199,6 +202,9 @@ class McapLogWriter:
         self.hull_size = tuple(float(x) for x in hull_size)
         self.scene_period_ns = int(scene_period_s * _S)
         self.gravity = float(gravity)
+        self._viz_period_ns = 0 if not viz_rate_hz else int(round(_S / float(viz_rate_hz)))
+        self._viz_t0 = 0  # viewing messages fall on multiples of the period in log time
+        self._viz_last: int | None = None
         self._lock = threading.RLock()
         self._file = McapFile(
             path,
@@ -468,15 +474,29 @@ class McapLogWriter:
             if nu is not None:
                 ch = self._series_channel("/hippojax/nu", 6 * n, {"hippojax.kind": "nu", "vehicles": names})
                 self._write_series_rows(ch, t, nu.reshape(k, 6 * n))
-            q = quat_wxyz_from_euler(eta[..., 3:6])
-            fields = None if self.ros2 else _cols(t, eta[..., :3], _wxyz_to_xyzw(q))
-            self._write_frames(t, [(name, eta[:, i, :3], q[:, i]) for i, name in enumerate(self.vehicle_names)],
-                               fields)
-            for i, name in enumerate(self.vehicle_names):
-                self._write_pose(t, name, eta[:, i, :3], q[:, i], None if nu is None else nu[:, i],
-                                 None if imu_accel is None else imu_accel[:, i], None if fields is None else fields[i])
-            self._static_until(int(t[-1]))
+            t_last = int(t[-1])
+            if self._viz_period_ns:
+                # at most one viewing message per vehicle and period; the lossless topics above keep every step
+                b = (t - self._viz_t0) // self._viz_period_ns
+                keep = np.concatenate([[b[0] != self._viz_last], b[1:] != b[:-1]])
+                self._viz_last = int(b[-1])
+                t, eta, k = t[keep], eta[keep], int(keep.sum())
+                nu = None if nu is None else nu[keep]
+                imu_accel = None if imu_accel is None else imu_accel[keep]
+            if k:
+                self._write_vehicle_views(t, eta, nu, imu_accel)
+            self._static_until(t_last)
             self._after_write()
+
+    def _write_vehicle_views(self, t, eta, nu, imu_accel) -> None:
+        """/tf and /<vehicle>/pose (and the ROS 2 odom and imu) of K steps."""
+        q = quat_wxyz_from_euler(eta[..., 3:6])
+        fields = None if self.ros2 else _cols(t, eta[..., :3], _wxyz_to_xyzw(q))
+        self._write_frames(t, [(name, eta[:, i, :3], q[:, i]) for i, name in enumerate(self.vehicle_names)],
+                           fields)
+        for i, name in enumerate(self.vehicle_names):
+            self._write_pose(t, name, eta[:, i, :3], q[:, i], None if nu is None else nu[:, i],
+                             None if imu_accel is None else imu_accel[:, i], None if fields is None else fields[i])
 
     def write_state(self, t_ns: int, eta: np.ndarray, nu: np.ndarray | None = None) -> None:
         """One step: eta (N, 6) NED poses, nu (N, 6) body twists or None."""
@@ -641,6 +661,7 @@ def write_run(
     hull_size: tuple[float, float] = (0.35, 0.105),
     scene_period_s: float = 1.0,
     fsync: bool = False,
+    viz_rate_hz: float | None = None,
 ) -> Path:
     """Writes one scenario of a run to an MCAP file (foxglove JSON topics, or ROS 2 with ``ros2=True``).
 
@@ -659,6 +680,7 @@ def write_run(
         compression_level=compression_level,
         fsync=fsync,
         scene_period_s=scene_period_s,
+        viz_rate_hz=viz_rate_hz,
     ) as w:
         w.write_record(record)
     return Path(path)

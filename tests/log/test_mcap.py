@@ -274,3 +274,12 @@ def test_writer_rejects_bad_input_naming_it(tmp_path):
             w.write_states(np.array([0.5]), np.zeros((1, 1, 6)))
         with pytest.raises(ValueError, match="non-finite"):
             w.write_state(0, np.full((1, 6), np.nan))
+
+
+def test_viz_rate_thins_the_viewing_topics_only(tmp_path):
+    rec = _record(T=200)  # 4 s at 50 Hz, starting at 3 s
+    path = write_run(tmp_path / "run.mcap", rec, viz_rate_hz=10.0)
+    topics = read_topics(path, topics=["/auv0/pose", "/hippojax/eta"])
+    t = topics["/auv0/pose"]["log_time_ns"]
+    assert t.shape[0] == 40 and np.all(np.diff(t) == 100_000_000)  # one per 0.1 s of log time
+    _assert_same_record(rec, read_run(path))  # the lossless topics keep every step
