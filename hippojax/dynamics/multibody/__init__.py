@@ -3,6 +3,11 @@ closed chains of several I-AUVs holding one object (§7.3, DAE (5.15)).
 """
 
 from hippojax.dynamics.multibody import _closed as closed  # noqa: F401  (the closed-chain namespace)
+from hippojax.dynamics.multibody._clik import ClikGains as ClikGains
+from hippojax.dynamics.multibody._clik import clik_rates as clik_rates
+from hippojax.dynamics.multibody._clik import clik_step as clik_step
+from hippojax.dynamics.multibody._clik import floating_joint_torques as floating_joint_torques
+from hippojax.dynamics.multibody._clik import orientation_error as orientation_error
 from hippojax.dynamics.multibody._closed import ClosedChain as ClosedChain
 from hippojax.dynamics.multibody._dynamics import bias_forces as bias_forces
 from hippojax.dynamics.multibody._dynamics import body_poses as body_poses
