@@ -15,11 +15,14 @@ import sys
 _COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("hippojax._demo", "the default run: simulate, summarise, write the run"),
     "bench": ("hippojax.bench", "throughput benchmarks: prints a table, writes JSON"),
+    "view": ("hippojax.viz.cli", "open a run (MCAP) in the browser viewer"),
+    "log": ("hippojax.log.cli", "MCAP log tools: info, salvage a file cut short"),
 }
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="hippojax", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="hippojax", description="Differentiable, batched simulation and control of underwater vehicles.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module, help_text) in _COMMANDS.items():
         p = sub.add_parser(name, help=help_text)
