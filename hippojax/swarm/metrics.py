@@ -33,7 +33,8 @@ SETTLE_TOLERANCE = 0.05
 def polygon_radius(p: SwarmParams, n: int) -> Array:
     """Equilibrium circumradius r* (m) of the regular n-gon under the swarm + pair potentials.
 
-    Solves k_s (r^2 - R^2) = sum_j f_pair(2 r sin(pi j/n)) sin(pi j/n) by bisection on [R, 2R].
+    Solves k_s (r^2 - R^2) = sum_j f_pair(2 r sin(pi j/n)) sin(pi j/n) by bisection on [R, 2R];
+    differentiable in the gains (implicit function theorem).
     """
     j = jnp.arange(1, n, dtype=p.R.dtype)
     s = jnp.sin(jnp.pi * j / n)
@@ -50,7 +51,10 @@ def polygon_radius(p: SwarmParams, n: int) -> Array:
         return jnp.where(neg, mid, lo), jnp.where(neg, hi, mid)
 
     lo, hi = jax.lax.fori_loop(0, 60, body, (p.R, 2 * p.R))
-    return 0.5 * (lo + hi)
+    # Bisection has a zero derivative w.r.t. the gains; one Newton step from the (stopped)
+    # root carries the implicit-function derivative dr = -d(res)/d(gain) / d(res)/dr.
+    r0 = jax.lax.stop_gradient(0.5 * (lo + hi))
+    return r0 - residual(r0) / jax.grad(residual)(r0)
 
 
 def polygon_vertices(pos: Array, G: Array, r: Array) -> tuple[Array, Array]:
@@ -63,14 +67,14 @@ def polygon_vertices(pos: Array, G: Array, r: Array) -> tuple[Array, Array]:
       vertices (N, 3) assigned to the vehicles (row i for vehicle i), and the rotation (rad).
     """
     n = pos.shape[0]
-    d = pos - G
+    d = pos - G[None, :]
     bearing = jnp.arctan2(d[:, 1], d[:, 0])
     order = jnp.argsort(bearing)
     k = jnp.zeros((n,), pos.dtype).at[order].set(jnp.arange(n, dtype=pos.dtype))  # rank of each vehicle
     off = bearing - 2 * jnp.pi * k / n
     theta0 = jnp.arctan2(jnp.mean(jnp.sin(off)), jnp.mean(jnp.cos(off)))
     ang = theta0 + 2 * jnp.pi * k / n
-    verts = G + jnp.stack([r * jnp.cos(ang), r * jnp.sin(ang), jnp.zeros_like(ang)], axis=1)
+    verts = G[None, :] + jnp.stack([r * jnp.cos(ang), r * jnp.sin(ang), jnp.zeros_like(ang)], axis=1)
     return verts, theta0
 
 
@@ -95,7 +99,7 @@ def min_pair_distance(pos: Array) -> Array:
 
 def min_obstacle_clearance(m: Mission, pos: Array) -> Array:
     """Smallest |x - c| - r_O (m) over vehicles, obstacles and time; +inf without obstacles."""
-    d = pot.safe_norm(pos[:, :, None, :] - m.obstacles[None, None]) - m.obstacle_radius
+    d = pot.safe_norm(pos[:, :, None, :] - m.obstacles[None, None]) - m.obstacle_radius[None, None]
     return jnp.min(d, initial=jnp.inf)
 
 
