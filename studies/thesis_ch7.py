@@ -85,7 +85,7 @@ def fig_configs(path, spec, traj, i, title):
         ax.set_xlabel("y (east) [m]")
         ax.set_ylabel("x (north) [m]")
         ax.set_title(f"{title}: {label}, t = {t[k]:.0f} s")
-        ax.legend(loc="lower right", fontsize=7)
+        ax.legend(loc="best", fontsize=7, framealpha=0.5)
         ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
