@@ -1,0 +1,271 @@
+"""One RunRecord drawn in a viser scene: the nodes, and how a time index poses them.
+
+Shared by the live viewer and the static export. Every node sits under ``/ned``, the
+root that turns n (NED) into viser's z-up world (see ``_geometry``). Vehicles are one
+batched mesh, bodies one batched mesh per shape, spheres one batched mesh per kind,
+so a frame is a handful of array assignments whatever the vehicle count.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from hippojax.log._record import Body, RunRecord, Sphere
+
+from . import _geometry as g
+
+__all__ = ["SceneRecord", "add_world", "aim_camera", "check_record", "path_segments"]
+
+ROOT = "/ned"
+# Path points kept per vehicle, and segments in all; more would only cost bandwidth.
+_PATH_POINTS_PER_VEHICLE = 400
+_PATH_SEGMENTS_TOTAL = 20_000
+# Screen-space lines are the costliest thing to draw: on a software (SwiftShader) renderer
+# 1000 vehicles' paths (10k segments) took the page from ~45 to ~1.3 frames/s. Paths start
+# hidden above this many vehicles; the "Paths" box still shows them.
+PATHS_SHOWN_MAX_VEHICLES = 50
+# Fig. 7.16 draws influence regions as see-through shells; obstacles nearly opaque.
+_INFLUENCE_OPACITY = 0.22
+_OBSTACLE_OPACITY = 0.9
+_BODY_SHAPES = ("cylinder", "box", "sphere")
+
+
+def check_record(rec: RunRecord, where: str = "record") -> None:
+    """Reject what the viewer cannot draw, naming the field and the value."""
+    if not isinstance(rec, RunRecord):
+        raise TypeError(f"{where}: expected a hippojax.log.RunRecord, got {type(rec).__name__}")
+    if rec.n_steps < 1:
+        raise ValueError(f"{where}: t_ns is empty; nothing to show")
+    if not np.all(np.isfinite(rec.eta)):
+        bad = np.argwhere(~np.isfinite(rec.eta))[0]
+        raise ValueError(f"{where}: eta is not finite at step {bad[0]}, vehicle {rec.vehicle_names[bad[1]]!r}")
+    for b in rec.bodies:
+        if b.shape not in _BODY_SHAPES:
+            raise ValueError(f"{where}: body {b.name!r} has shape {b.shape!r}; expected one of {_BODY_SHAPES}")
+        if np.shape(b.position) != (rec.n_steps, 3) or np.shape(b.quat_wxyz) != (rec.n_steps, 4):
+            raise ValueError(
+                f"{where}: body {b.name!r} needs position (T={rec.n_steps}, 3) and quat_wxyz (T, 4), "
+                f"got {np.shape(b.position)} and {np.shape(b.quat_wxyz)}"
+            )
+    for s in rec.spheres:
+        shape = np.shape(s.center)
+        if shape not in ((3,), (rec.n_steps, 3)):
+            raise ValueError(f"{where}: sphere {s.name!r} center must be (3,) or (T={rec.n_steps}, 3), got {shape}")
+        if not s.radius > 0:
+            raise ValueError(f"{where}: sphere {s.name!r} radius must be > 0, got {s.radius}")
+
+
+def path_segments(eta: np.ndarray, colors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every vehicle's path as line segments in n, subsampled to a bounded count.
+
+    eta: (T, N, 6) poses in n. colors: (N, 3) uint8.
+    Returns points (S, 2, 3) float32 m and colors (S, 2, 3) uint8.
+    """
+    T, N = eta.shape[:2]
+    if T < 2 or N == 0:
+        return np.zeros((0, 2, 3), np.float32), np.zeros((0, 2, 3), np.uint8)
+    keep = max(2, min(_PATH_POINTS_PER_VEHICLE, _PATH_SEGMENTS_TOTAL // N + 1, T))
+    idx = np.unique(np.linspace(0, T - 1, keep).round().astype(int))
+    p = eta[idx, :, :3].transpose(1, 0, 2)  # (N, K, 3)
+    seg = np.stack([p[:, :-1], p[:, 1:]], axis=2).reshape(-1, 2, 3)
+    col = np.broadcast_to(colors[:, None, None, :], (N, len(idx) - 1, 2, 3)).reshape(-1, 2, 3)
+    return seg.astype(np.float32), np.ascontiguousarray(col)
+
+
+@dataclasses.dataclass
+class _SphereGroup:
+    kind: str
+    spheres: list[Sphere]
+    handle: object
+    moving: bool
+
+
+@dataclasses.dataclass
+class _BodyGroup:
+    shape: str
+    bodies: list[Body]
+    handle: object
+
+
+class SceneRecord:
+    """The viser nodes of one RunRecord, posed by ``show(index)``.
+
+    server: a ``viser.ViserServer``. Nodes live under ``/ned/run``; ``remove()`` drops them.
+    """
+
+    def __init__(self, server, rec: RunRecord, *, show_paths: bool | None = None) -> None:
+        check_record(rec)
+        self.server = server
+        self.rec = rec
+        self.index = -1
+        self.colors = g.vehicle_colors(rec.n_vehicles)
+        scene = server.scene
+        base = f"{ROOT}/run"
+        eta0 = rec.eta[0]
+        hv, hf = g.hull_mesh()
+        self.vehicles = scene.add_batched_meshes_simple(
+            f"{base}/vehicles",
+            hv,
+            hf,
+            batched_wxyzs=g.eta_to_wxyz(eta0).astype(np.float32),
+            batched_positions=eta0[:, :3].astype(np.float32),
+            batched_colors=self.colors,
+            lod="off",
+            cast_shadow=False,
+            receive_shadow=False,
+        )
+        pts, cols = path_segments(rec.eta, self.colors)
+        self.paths = None
+        if show_paths is None:
+            show_paths = rec.n_vehicles <= PATHS_SHOWN_MAX_VEHICLES
+        if len(pts):
+            self.paths = scene.add_line_segments(
+                f"{base}/paths", pts, cols, thickness=1.5, thickness_units="screen", visible=show_paths
+            )
+        self.body_groups: list[_BodyGroup] = []
+        unit = {"cylinder": g.unit_cylinder(), "box": g.unit_box(), "sphere": g.unit_icosphere(1)}
+        for shape in _BODY_SHAPES:
+            bodies = [b for b in rec.bodies if b.shape == shape]
+            if not bodies:
+                continue
+            v, f = unit[shape]
+            colors = np.array([(235, 190, 40) if b.parent_vehicle < 0 else (110, 110, 120) for b in bodies], np.uint8)
+            h = scene.add_batched_meshes_simple(
+                f"{base}/bodies_{shape}",
+                v,
+                f,
+                batched_wxyzs=np.array([np.asarray(b.quat_wxyz)[0] for b in bodies], np.float32),
+                batched_positions=np.array([np.asarray(b.position)[0] for b in bodies], np.float32),
+                batched_scales=np.array([_body_scale(b) for b in bodies], np.float32),
+                batched_colors=colors,
+                lod="off",
+                cast_shadow=False,
+                receive_shadow=False,
+            )
+            self.body_groups.append(_BodyGroup(shape, bodies, h))
+        self.sphere_groups: list[_SphereGroup] = []
+        sv, sf = g.unit_icosphere(2)
+        for kind in dict.fromkeys(s.kind for s in rec.spheres):
+            spheres = [s for s in rec.spheres if s.kind == kind]
+            obstacle = kind == "obstacle"
+            h = scene.add_batched_meshes_simple(
+                f"{base}/spheres_{_safe(kind)}",
+                sv,
+                sf,
+                batched_wxyzs=np.tile(np.array([1.0, 0.0, 0.0, 0.0], np.float32), (len(spheres), 1)),
+                batched_positions=np.array([_center(s, 0) for s in spheres], np.float32),
+                batched_scales=np.array([s.radius for s in spheres], np.float32),
+                batched_colors=g.sphere_color(kind),
+                opacity=_OBSTACLE_OPACITY if obstacle else _INFLUENCE_OPACITY,
+                side="front" if obstacle else "double",
+                lod="off",
+                cast_shadow=False,
+                receive_shadow=False,
+            )
+            moving = any(np.ndim(s.center) == 2 for s in spheres)
+            self.sphere_groups.append(_SphereGroup(kind, spheres, h, moving))
+        self.show(0)
+
+    def show(self, index: int) -> None:
+        """Pose every node at time step ``index`` (clipped to the record)."""
+        rec = self.rec
+        i = int(np.clip(index, 0, rec.n_steps - 1))
+        eta = rec.eta[i]
+        with self.server.atomic():
+            self.vehicles.batched_positions = eta[:, :3].astype(np.float32)
+            self.vehicles.batched_wxyzs = g.eta_to_wxyz(eta).astype(np.float32)
+            for grp in self.body_groups:
+                grp.handle.batched_positions = np.array([np.asarray(b.position)[i] for b in grp.bodies], np.float32)
+                grp.handle.batched_wxyzs = np.array([np.asarray(b.quat_wxyz)[i] for b in grp.bodies], np.float32)
+            for sg in self.sphere_groups:
+                if sg.moving:
+                    sg.handle.batched_positions = np.array([_center(s, i) for s in sg.spheres], np.float32)
+        self.index = i
+
+    def set_paths_visible(self, visible: bool) -> None:
+        if self.paths is not None:
+            self.paths.visible = visible
+
+    def set_kind_visible(self, kind: str, visible: bool) -> None:
+        for sg in self.sphere_groups:
+            if sg.kind == kind:
+                sg.handle.visible = visible
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Axis-aligned box in n holding the paths, bodies and spheres: (lo (3,), hi (3,)) m."""
+        pts = [self.rec.eta[:, :, :3].reshape(-1, 3)]
+        for b in self.rec.bodies:
+            pts.append(np.asarray(b.position, float).reshape(-1, 3))
+        for s in self.rec.spheres:
+            c = np.asarray(s.center, float).reshape(-1, 3)
+            pts += [c - s.radius, c + s.radius]
+        allp = np.concatenate(pts)
+        return allp.min(0), allp.max(0)
+
+    def remove(self) -> None:
+        for h in [
+            self.vehicles,
+            self.paths,
+            *(x.handle for x in self.body_groups),
+            *(x.handle for x in self.sphere_groups),
+        ]:
+            if h is not None:
+                h.remove()
+
+
+def _body_scale(b: Body) -> tuple[float, float, float]:
+    """Per-axis scale of the unit mesh: cylinders (radius, length) along local z, boxes (x, y, z), spheres (r,)."""
+    size = tuple(float(x) for x in b.size)
+    if b.shape == "cylinder":
+        r, length = size[0], size[1] if len(size) > 1 else size[0]
+        return (r, r, length)
+    if b.shape == "box":
+        return (size[0], size[1], size[2]) if len(size) >= 3 else (size[0],) * 3
+    return (size[0],) * 3
+
+
+def _center(s: Sphere, i: int) -> np.ndarray:
+    c = np.asarray(s.center, dtype=np.float64)
+    return c[i] if c.ndim == 2 else c
+
+
+def _safe(kind: str) -> str:
+    return "".join(ch if ch.isalnum() or ch == "_" else "_" for ch in kind) or "sphere"
+
+
+def add_world(server) -> None:
+    """The root that makes NED read the right way up, with labelled N/E/D axes at the origin."""
+    scene = server.scene
+    scene.add_frame(ROOT, show_axes=False, wxyz=g.NED_ROOT_WXYZ)
+    scene.add_frame(f"{ROOT}/axes", axes_length=0.5, axes_radius=0.01)
+    for name, p in (("N", (0.6, 0.0, 0.0)), ("E", (0.0, 0.6, 0.0)), ("D", (0.0, 0.0, 0.6))):
+        scene.add_label(f"{ROOT}/axes/{name}", name, position=p)
+
+
+def aim_camera(server, scene: SceneRecord) -> None:
+    """Initial camera: from the south-west and above (in n: -x, -y, -z), seeing the whole run.
+
+    Also lays the sea-surface grid (z = 0 in n) under the run's footprint.
+    """
+    lo, hi = scene.bounds()
+    center = 0.5 * (lo + hi)
+    span = float(max(np.max(hi - lo), 1.0))
+    c_w = g.ned_to_world(center)
+    cam = server.initial_camera
+    cam.look_at = tuple(float(x) for x in c_w)
+    cam.position = tuple(float(x) for x in c_w + np.array([-0.6, 0.6, 0.55]) * span)
+    cam.far = max(1000.0, 20.0 * span)
+    size = float(np.ceil(1.2 * span))
+    cell = max(0.5, float(10 ** np.floor(np.log10(size / 4))))
+    server.scene.add_grid(
+        f"{ROOT}/surface",
+        width=size,
+        height=size,
+        cell_size=cell,
+        section_size=5 * cell,
+        fade_distance=10.0 * size,
+        position=(float(center[0]), float(center[1]), 0.0),
+        plane="xy",
+    )
