@@ -37,7 +37,7 @@ def simulate(duration: float = 60.0, dt: float = 0.05, depth: float = 2.0, turn_
         kp=[4.0, 4.0, 20.0, 0.0, 0.0, 2.0], ki=[0.1, 0.1, 1.0, 0.0, 0.0, 0.2], kd=[10.0, 10.0, 40.0, 0.0, 0.0, 3.0],
         i_max=[0.5, 0.5, 0.5, 0.0, 0.0, 0.5], dt=dt, vehicle=p, dofs=control.FEELHIPPO_DOFS, dtype=dtype,
     )
-    ctrl = control.ControllerParams(pid=gains, thrusters=p.thrusters)
+    ctrl = control.ControllerParams.create(pid=gains, thrusters=p.thrusters)
     eta_d = jnp.zeros(6, dtype).at[2].set(depth).at[5].set(math.radians(turn_deg))
     h = jnp.asarray(dt, dtype)
 

@@ -147,10 +147,22 @@ def pid(p: PIDParams, obs: PIDObs, state: PIDState) -> tuple[Array, PIDState]:
 
 @pytree_dataclass
 class ControllerParams:
-    """PID plus thrust allocation of one vehicle: pid (PIDParams), thrusters (ThrusterParams)."""
+    """PID plus thrust allocation of one vehicle.
+
+    pid: PIDParams.  thrusters: ThrusterParams.
+    alloc_table: (2^n, n, 6) precomputed allocation (``thrusters.allocation_table`` with the
+      controlled-DOF weights), or None to solve the least squares in every step. Build with
+      :meth:`create`, which fills it: same thrusts, no linear solves in the step.
+    """
 
     pid: PIDParams
     thrusters: Any
+    alloc_table: Array | None = None
+
+    @classmethod
+    def create(cls, pid: PIDParams, thrusters: Any) -> ControllerParams:
+        table = _thr.allocation_table(thrusters, dof_mask(pid.dofs, thrusters.B.dtype))
+        return cls(pid=pid, thrusters=thrusters, alloc_table=table)
 
 
 def controller(p: ControllerParams, obs: PIDObs, state: PIDState) -> tuple[Array, PIDState]:
@@ -163,5 +175,7 @@ def controller(p: ControllerParams, obs: PIDObs, state: PIDState) -> tuple[Array
       (n,) thruster commands, N, each within its limits, and the next PID state.
     """
     tau, state = pid(p.pid, obs, state)
+    if p.alloc_table is not None:
+        return _thr.allocate_with_table(p.thrusters, p.alloc_table, tau), state
     u = _thr.allocate(p.thrusters, tau, weights=dof_mask(p.pid.dofs, tau.dtype))
     return u, state

@@ -6,6 +6,11 @@ tau = B @ thrusts. Allocation solves the least-squares problem min |B u - tau|
 saturated ones are frozen at their limit and the remaining wrench is re-solved
 with the others, ``count`` times at most. This serves under-actuated vehicles
 (FeelHippo: 4 thrusters, x y z yaw) and fully actuated ones alike.
+
+In a batched world step the small linear solves dominate, so the same algorithm has a
+table form: the least-squares matrix of every subset of free thrusters (2^n of them)
+is computed once per vehicle (:func:`allocation_table`), and each iteration of
+:func:`allocate_with_table` is a gather and a matrix-vector product.
 """
 
 from __future__ import annotations
@@ -17,7 +22,7 @@ from hippojax.types import Array
 
 from ._params import ThrusterParams
 
-__all__ = ["wrench", "saturate", "lag_derivative", "lag_step", "allocate"]
+__all__ = ["wrench", "saturate", "lag_derivative", "lag_step", "allocate", "allocation_table", "allocate_with_table"]
 
 # Tikhonov regularisation of the normal equations, relative to the largest diagonal
 # entry of B^T B: small enough to leave the solution unchanged at float32
@@ -81,4 +86,59 @@ def allocate(tp: ThrusterParams, tau: Array, weights: Array | None = None) -> Ar
     u0 = jnp.zeros((n,), tau.dtype)
     free0 = jnp.ones((n,), tau.dtype)
     u, _ = jax.lax.fori_loop(0, n, body, (u0, free0))
+    return u
+
+
+def _free_masks(n: int, dtype) -> Array:
+    idx = jnp.arange(2**n)
+    return ((idx[:, None] >> jnp.arange(n)[None, :]) & 1).astype(dtype)  # (2^n, n), bit i = thruster i free
+
+
+def allocation_table(tp: ThrusterParams, weights: Array | None = None) -> Array:
+    """Least-squares matrices of every free-thruster subset, weights folded in.
+
+    Entry k maps a wrench residual r (6,) to the free thrusts, P_k @ r, where bit i of k
+    says thruster i is free. Computed once per vehicle; 2^n entries (n <= 10 sensible).
+
+    Returns:
+      (2^n, n, 6) table.
+    """
+    n = tp.count
+    if n > 12:
+        raise ValueError(f"allocation_table needs 2^n entries; n = {n} thrusters is too many, use allocate()")
+    w = jnp.ones((6,), tp.B.dtype) if weights is None else weights
+    B = tp.B * w[:, None]
+    lam = _ALLOC_DAMPING * jnp.max(jnp.diag(B.T @ B))
+
+    def one(free):
+        Bf = B * free[None, :]
+        P = jnp.linalg.solve(Bf.T @ Bf + lam * jnp.eye(n, dtype=B.dtype), Bf.T)  # (n, 6)
+        return (P * free[:, None]) * w[None, :]
+
+    return jax.vmap(one)(_free_masks(n, B.dtype))
+
+
+def allocate_with_table(tp: ThrusterParams, table: Array, tau: Array) -> Array:
+    """:func:`allocate` with a precomputed :func:`allocation_table` (same result, no solves).
+
+    Args:
+      tp: thrusters.  table: (2^n, n, 6) from :func:`allocation_table` with the same weights.
+      tau: (6,) desired body wrench.
+
+    Returns:
+      (n,) thrusts within the limits.
+    """
+    n = tp.count
+    bits = 2 ** jnp.arange(n)
+
+    def body(_, carry):
+        u, free = carry
+        fixed = u * (1.0 - free)
+        k = jnp.sum(bits * (free > 0.5).astype(bits.dtype))
+        u_new = fixed + table[k] @ (tau - tp.B @ fixed)
+        over = (u_new > tp.thrust_max) | (u_new < tp.thrust_min)
+        return saturate(tp, u_new), free * (1.0 - over.astype(u.dtype))
+
+    u0 = jnp.zeros((n,), tau.dtype)
+    u, _ = jax.lax.fori_loop(0, n, body, (u0, jnp.ones((n,), tau.dtype)))
     return u

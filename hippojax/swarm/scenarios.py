@@ -98,7 +98,7 @@ def feelhippo_controller(vehicle: VehicleParams, dt: float, dtype: Any = None, *
     values = dict(kp=kp, kd=kd, ki=kp / 10, i_max=np.array([2.0, 2.0, 2.0, 1.0, 1.0, 1.0]))
     values.update(gains)
     pid = ctl.PIDParams.create(**values, dt=dt, vehicle=vehicle, dofs=ctl.FEELHIPPO_DOFS, dtype=dtype)
-    return ctl.ControllerParams(pid=pid, thrusters=vehicle.thrusters)
+    return ctl.ControllerParams.create(pid=pid, thrusters=vehicle.thrusters)
 
 
 def mission_7_1(dtype: Any = None) -> Mission:

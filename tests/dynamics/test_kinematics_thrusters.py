@@ -87,3 +87,14 @@ def test_lag_converges_to_saturated_command(tp):
     # one step of the exact discretisation equals the ODE's solution
     one = thrusters.lag_step(tp, jnp.zeros(4), cmd, 0.05)
     np.testing.assert_allclose(one, thrusters.saturate(tp, cmd) * (1 - np.exp(-0.05 / 0.1)), atol=1e-12)
+
+
+def test_table_allocation_equals_iterative(tp):
+    weights = jnp.array([1.0, 1.0, 1.0, 0.0, 0.0, 1.0])
+    table = thrusters.allocation_table(tp, weights)
+    assert table.shape == (16, 4, 6)
+    taus = jax.random.normal(jax.random.PRNGKey(5), (64, 6)) * 8.0  # many saturate
+    a = jax.vmap(lambda t: thrusters.allocate(tp, t, weights))(taus)
+    b = jax.vmap(lambda t: thrusters.allocate_with_table(tp, table, t))(taus)
+    np.testing.assert_allclose(b, a, atol=1e-9)
+    assert float(jnp.mean(jnp.any(jnp.abs(a) >= 6.0 - 1e-9, axis=1))) > 0.3  # the saturated branch is exercised
