@@ -55,3 +55,12 @@ def run(args: argparse.Namespace) -> int:
 
 def _one_line(e: BaseException) -> str:
     return " ".join(str(e).split()) or type(e).__name__
+
+
+if __name__ == "__main__":  # ``python -m hippojax.viz.cli RUN.mcap``, the same as ``hippojax view``
+    _parser = argparse.ArgumentParser(prog="hippojax view", description=__doc__.splitlines()[0])
+    add_arguments(_parser)
+    try:
+        sys.exit(run(_parser.parse_args()))
+    except KeyboardInterrupt:
+        sys.exit(0)
