@@ -5,6 +5,8 @@ vehicle, then ``jax.vmap`` over vehicles and scenarios.
 """
 
 from hippojax.dynamics import _thrusters as thrusters  # noqa: F401  (public sub-namespace)
+from hippojax.dynamics import arm as arm
+from hippojax.dynamics import multibody as multibody
 from hippojax.dynamics._integrators import METHODS as METHODS
 from hippojax.dynamics._integrators import integrate as integrate
 from hippojax.dynamics._kinematics import eta_dot as eta_dot
