@@ -30,6 +30,11 @@ PATHS_SHOWN_MAX_VEHICLES = 50
 _INFLUENCE_OPACITY = 0.22
 _OBSTACLE_OPACITY = 0.9
 _BODY_SHAPES = ("cylinder", "box", "sphere")
+# "hulls": batched meshes. "points": each vehicle as a few points along its x axis, tail to nose.
+# viser's batched meshes upload one instance at a time; on a software renderer (SwiftShader) 1000
+# moving hulls render at ~2-4 frames/s, 1000 moving point-vehicles at ~50. Points keep big swarms fluid.
+VEHICLE_STYLES = ("hulls", "points")
+_POINTS_PER_VEHICLE = 5
 
 
 def check_record(rec: RunRecord, where: str = "record") -> None:
@@ -95,11 +100,14 @@ class SceneRecord:
     server: a ``viser.ViserServer``. Nodes live under ``/ned/run``; ``remove()`` drops them.
     """
 
-    def __init__(self, server, rec: RunRecord, *, show_paths: bool | None = None) -> None:
+    def __init__(self, server, rec: RunRecord, *, show_paths: bool | None = None, vehicle_style: str = "hulls") -> None:
         check_record(rec)
+        if vehicle_style not in VEHICLE_STYLES:
+            raise ValueError(f"vehicle_style must be one of {VEHICLE_STYLES}, got {vehicle_style!r}")
         self.server = server
         self.rec = rec
         self.index = -1
+        self.vehicle_style = vehicle_style
         self.colors = g.vehicle_colors(rec.n_vehicles)
         scene = server.scene
         base = f"{ROOT}/run"
@@ -115,6 +123,16 @@ class SceneRecord:
             lod="off",
             cast_shadow=False,
             receive_shadow=False,
+            visible=vehicle_style == "hulls",
+        )
+        self.vehicle_points = scene.add_point_cloud(
+            f"{base}/vehicle_points",
+            _vehicle_points(eta0),
+            colors=np.repeat(self.colors, _POINTS_PER_VEHICLE, axis=0),
+            point_size=2.0 * g.HULL_RADIUS_M,
+            point_shape="circle",
+            precision="float32",
+            visible=vehicle_style == "points",
         )
         pts, cols = path_segments(rec.eta, self.colors)
         self.paths = None
@@ -174,8 +192,12 @@ class SceneRecord:
         i = int(np.clip(index, 0, rec.n_steps - 1))
         eta = rec.eta[i]
         with self.server.atomic():
-            self.vehicles.batched_positions = eta[:, :3].astype(np.float32)
-            self.vehicles.batched_wxyzs = g.eta_to_wxyz(eta).astype(np.float32)
+            # Only the shown style is sent: a hidden batched mesh still costs the client its upload.
+            if self.vehicle_style == "hulls":
+                self.vehicles.batched_positions = eta[:, :3].astype(np.float32)
+                self.vehicles.batched_wxyzs = g.eta_to_wxyz(eta).astype(np.float32)
+            else:
+                self.vehicle_points.points = _vehicle_points(eta)
             for grp in self.body_groups:
                 grp.handle.batched_positions = np.array([np.asarray(b.position)[i] for b in grp.bodies], np.float32)
                 grp.handle.batched_wxyzs = np.array([np.asarray(b.quat_wxyz)[i] for b in grp.bodies], np.float32)
@@ -183,6 +205,33 @@ class SceneRecord:
                 if sg.moving:
                     sg.handle.batched_positions = np.array([_center(s, i) for s in sg.spheres], np.float32)
         self.index = i
+
+    def set_vehicle_style(self, style: str) -> None:
+        if style not in VEHICLE_STYLES:
+            raise ValueError(f"vehicle_style must be one of {VEHICLE_STYLES}, got {style!r}")
+        self.vehicle_style = style
+        with self.server.atomic():
+            self.show(self.index)
+            self.vehicles.visible = style == "hulls"
+            self.vehicle_points.visible = style == "points"
+
+    def vehicle_poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """What was last sent for the vehicles: positions (N, 3) in n, m; n_q_b (N, 4) wxyz.
+
+        In "points" style the position is the centre of each vehicle's points and the
+        attitude is recovered from their axis (yaw and pitch; roll is not drawn).
+        """
+        if self.vehicle_style == "hulls":
+            return np.array(self.vehicles.batched_positions, np.float64), np.array(
+                self.vehicles.batched_wxyzs, np.float64
+            )
+        p = np.asarray(self.vehicle_points.points, np.float64).reshape(self.rec.n_vehicles, _POINTS_PER_VEHICLE, 3)
+        axis = p[:, -1] - p[:, 0]
+        psi = np.arctan2(axis[:, 1], axis[:, 0])
+        theta = np.arctan2(-axis[:, 2], np.hypot(axis[:, 0], axis[:, 1]))
+        eta = np.zeros((len(p), 6))
+        eta[:, 4], eta[:, 5] = theta, psi
+        return p.mean(1), g.eta_to_wxyz(eta)
 
     def set_paths_visible(self, visible: bool) -> None:
         if self.paths is not None:
@@ -213,6 +262,16 @@ class SceneRecord:
         ]:
             if h is not None:
                 h.remove()
+
+
+def _vehicle_points(eta: np.ndarray) -> np.ndarray:
+    """(N * K, 3) float32 points in n: K per vehicle, evenly along its body x axis over the hull length."""
+    q = g.eta_to_wxyz(eta)
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    b_x_in_n = np.stack([1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)], axis=1)  # n_R_b[:, 0]
+    s = np.linspace(-0.5, 0.5, _POINTS_PER_VEHICLE) * g.HULL_LENGTH_M
+    pts = eta[:, None, :3] + s[None, :, None] * b_x_in_n[:, None, :]
+    return pts.reshape(-1, 3).astype(np.float32)
 
 
 def _body_scale(b: Body) -> tuple[float, float, float]:

@@ -22,7 +22,7 @@ import numpy as np
 from hippojax.log._record import RunRecord
 
 from ._quiet import quiet
-from ._scene import PATHS_SHOWN_MAX_VEHICLES, SceneRecord, add_world, aim_camera, check_record
+from ._scene import PATHS_SHOWN_MAX_VEHICLES, VEHICLE_STYLES, SceneRecord, add_world, aim_camera, check_record
 
 __all__ = ["Viewer", "serve", "as_records"]
 
@@ -34,6 +34,8 @@ _TICK_HZ = 60.0
 _PLOT_POINTS = 2000
 # Vehicle pickers become a slider past this many vehicles (a 1000-entry dropdown is unusable).
 _DROPDOWN_MAX = 64
+# "auto" draws hulls up to this many vehicles and points beyond (see _scene.VEHICLE_STYLES).
+HULLS_AUTO_MAX_VEHICLES = 200
 _SPEEDS = ("0.25", "0.5", "1", "2", "5", "10", "50")
 
 RecordSource = Callable[[], "RunRecord | Sequence[RunRecord]"]
@@ -54,6 +56,9 @@ class Viewer:
 
     records: one RunRecord or a list of them, one per scenario of a batched run.
     host: interface to bind, 127.0.0.1 by default. port: None picks a free port.
+    vehicle_style: "hulls" (batched meshes), "points" (a few points per vehicle; far
+    cheaper to draw on software renderers), or "auto": hulls up to 200 vehicles, then points.
+    The GUI's "Vehicles as" box switches at any time.
     The server runs in background threads; ``close()`` stops it (also on ``with``).
     """
 
@@ -65,10 +70,16 @@ class Viewer:
         *,
         title: str = "hippojax",
         verbose: bool = False,
+        vehicle_style: str = "auto",
     ) -> None:
         import viser
 
+        if vehicle_style not in (*VEHICLE_STYLES, "auto"):
+            raise ValueError(f"vehicle_style must be one of {(*VEHICLE_STYLES, 'auto')}, got {vehicle_style!r}")
         self._records = as_records(records)
+        if vehicle_style == "auto":
+            vehicle_style = "hulls" if self._records[0].n_vehicles <= HULLS_AUTO_MAX_VEHICLES else "points"
+        self._initial_style = vehicle_style
         self._lock = threading.RLock()
         self._closed = threading.Event()
         self._follow_thread: threading.Thread | None = None
@@ -155,10 +166,19 @@ class Viewer:
         self._gui_playing.value = False
 
     def vehicle_poses(self) -> tuple[np.ndarray, np.ndarray]:
-        """What the server shows now: positions (N, 3) in n, m, and n_q_b (N, 4) wxyz."""
+        """What the server last sent for the vehicles: positions (N, 3) in n, m, and n_q_b (N, 4) wxyz."""
         assert self._scene is not None
-        h = self._scene.vehicles
-        return np.array(h.batched_positions, dtype=np.float64), np.array(h.batched_wxyzs, dtype=np.float64)
+        return self._scene.vehicle_poses()
+
+    @property
+    def vehicle_style(self) -> str:
+        return str(self._gui_style.value)
+
+    def set_vehicle_style(self, style: str) -> None:
+        """Draw vehicles as "hulls" (batched meshes) or "points" (fast on software renderers)."""
+        if style not in VEHICLE_STYLES:
+            raise ValueError(f"vehicle_style must be one of {VEHICLE_STYLES}, got {style!r}")
+        self._gui_style.value = style  # its on_update restyles the scene
 
     def update_records(self, records: RunRecord | Sequence[RunRecord], *, to_latest: bool | None = None) -> None:
         """Replace the records (a run that grew, or a new run) and redraw the current scenario.
@@ -274,6 +294,7 @@ class Viewer:
             self._gui_paths = gui.add_checkbox(
                 "Paths", initial_value=self.record.n_vehicles <= PATHS_SHOWN_MAX_VEHICLES
             )
+            self._gui_style = gui.add_dropdown("Vehicles as", options=VEHICLE_STYLES, initial_value=self._initial_style)
             self._gui_kinds: dict[str, object] = {}
             self._gui_show_folder = gui.add_folder("Spheres")
         with gui.add_folder("Plots"):
@@ -291,6 +312,12 @@ class Viewer:
                 self._play_t = self._rel_s(self.time_index)
                 if self._gui_playing.value and self.time_index >= self.record.n_steps - 1:
                     self._play_t = 0.0  # play from the start once at the end
+
+        @self._gui_style.on_update
+        def _(_) -> None:
+            with self._lock:
+                if self._scene is not None:
+                    self._scene.set_vehicle_style(self._gui_style.value)
 
         @self._gui_paths.on_update
         def _(_) -> None:
@@ -310,7 +337,9 @@ class Viewer:
             rec = self._records[k]
             if self._scene is not None:
                 self._scene.remove()
-            self._scene = SceneRecord(self.server, rec, show_paths=bool(self._gui_paths.value))
+            self._scene = SceneRecord(
+                self.server, rec, show_paths=bool(self._gui_paths.value), vehicle_style=self._gui_style.value
+            )
             if reset_camera:
                 aim_camera(self.server, self._scene)
             i = int(np.clip(index, 0, rec.n_steps - 1))

@@ -66,6 +66,9 @@ class PageErrors(list):
 def open_page(ctx, url: str):
     """A new page at ``url`` that records page errors and console errors."""
     page = ctx.new_page()
+    # SwiftShader shares the CPU with everything else running; a loaded 2-core machine renders at
+    # ~1 frame/s, and screenshots wait for a frame.
+    page.set_default_timeout(60_000)
     errors = PageErrors()
     page.on("pageerror", lambda e: errors.append(f"pageerror: {e}"))
     page.on("console", lambda m: errors.append(f"console.{m.type}: {m.text}") if m.type == "error" else None)

@@ -11,6 +11,7 @@ import functools
 import http.server
 import io
 import json
+import os
 import threading
 import time
 
@@ -40,6 +41,13 @@ def _png(data: bytes) -> np.ndarray:
     return np.asarray(Image.open(io.BytesIO(data)).convert("RGB"), dtype=np.float64)
 
 
+def _shot(page) -> np.ndarray:
+    """The 3-D view (the first canvas) as RGB. page.screenshot with a clip, because an element
+    screenshot waits for two identical animation frames, which a slow software renderer may not give."""
+    box = page.locator("canvas").first.bounding_box()
+    return _png(page.screenshot(clip=box))
+
+
 def _not_blank(img: np.ndarray) -> tuple[float, float]:
     """(pixel std, fraction of pixels far from the median colour): a blank canvas has both ~0."""
     med = np.median(img.reshape(-1, 3), axis=0)
@@ -52,7 +60,6 @@ def live(browser_context):
     recs = [transport_record(seed=0), transport_record(seed=1)]
     viewer = Viewer(recs)
     page, errors = open_page(browser_context, viewer.url)
-    page.set_default_timeout(15_000)
     _wait(lambda: viewer.server.get_clients(), _CONNECT_S, "the page's websocket client")
     page.wait_for_selector("text=Time step", timeout=_CONNECT_S * 1e3)
     yield viewer, page, errors
@@ -120,15 +127,14 @@ def test_scenario_picker_in_browser(live):
 
 def test_render_is_not_blank_and_follows_time(live):
     viewer, page, _ = live
-    canvas = page.locator("canvas").first
     viewer.set_time(0)
     page.wait_for_timeout(1500)
-    a = _png(canvas.screenshot())
+    a = _shot(page)
     std, frac = _not_blank(a)
     assert std > 10 and frac > 0.005, f"3-D view looks blank (std {std:.1f}, {frac:.2%} non-background)"
     viewer.set_time(viewer.record.n_steps - 1)
     page.wait_for_timeout(1500)
-    b = _png(canvas.screenshot())
+    b = _shot(page)
     changed = (np.abs(a - b).sum(-1) > 30).mean()
     assert changed > 0.001, f"moving in time changed only {changed:.3%} of the 3-D view's pixels"
     RUNS.mkdir(exist_ok=True)
@@ -167,12 +173,11 @@ def test_static_export_plays_in_chromium(browser_context, tmp_path):
         _wait(lambda: fetched, _CONNECT_S, "the .viser recording to be fetched")
         assert fetched[0][1] == 200 and fetched[0][0].endswith("scenario_001.viser"), fetched
         page.wait_for_timeout(2500)
-        canvas = page.locator("canvas").first
-        a = _png(canvas.screenshot())
+        a = _shot(page)
         std, frac = _not_blank(a)
         assert std > 10 and frac > 0.005, f"static export looks blank (std {std:.1f}, {frac:.2%})"
         page.wait_for_timeout(1500)
-        b = _png(canvas.screenshot())
+        b = _shot(page)
         # The recording plays by itself: vehicles move between the two screenshots.
         assert (np.abs(a - b).sum(-1) > 30).mean() > 0.0005, "the static recording did not play"
         page.screenshot(path=str(tmp_path / "static.png"))
@@ -189,13 +194,13 @@ _RAF_JS = """(ms) => new Promise(res => { let n = 0; const t0 = performance.now(
   requestAnimationFrame(f); })"""
 
 
-def test_1000_vehicles_update_rate(browser_context):
-    """Frames/s of 1000 vehicles playing: pose updates the browser receives, and frames it renders."""
+def _measure_1000(browser_context, style: str) -> dict:
     rec = swarm_record(n_vehicles=1000, n_steps=3000, dt_s=0.01)  # 100 new poses per second of playback
-    with Viewer(rec) as viewer:
+    with Viewer(rec, vehicle_style=style) as viewer:
         frames: list[tuple[float, int]] = []
         page = browser_context.new_page()
-        errors = []
+        page.set_default_timeout(60_000)
+        errors: list[str] = []
         page.on("pageerror", lambda e: errors.append(str(e)))
         page.on("websocket", lambda ws: ws.on("framereceived", lambda p: frames.append((time.perf_counter(), len(p)))))
         page.goto(viewer.url)
@@ -207,19 +212,34 @@ def test_1000_vehicles_update_rate(browser_context):
         n_raf, ms = page.evaluate(_RAF_JS, 3000)
         t1, i1 = time.perf_counter(), viewer.time_index
         viewer.pause()
-        # A frame of 1000 poses is 1000 * (3 + 4) float32 = 28 kB; smaller frames are GUI traffic.
-        pose_frames = sum(1 for t, n in frames[n0:] if t <= t1 and n >= 1000 * 7 * 4)
-        result = {
-            "vehicles": 1000,
-            "pose_updates_received_per_s": pose_frames / (t1 - t0),
-            "rendered_frames_per_s": n_raf / ms * 1e3,
-            "server_steps_per_s": (i1 - i0) / (t1 - t0),
-        }
-        RUNS.mkdir(exist_ok=True)
-        (RUNS / "viewer_fps.json").write_text(json.dumps(result, indent=2))
-        print("\nviewer, 1000 vehicles:", json.dumps(result))
         page.close()
-    assert errors == [], errors
-    assert result["server_steps_per_s"] > 50  # the player keeps up with 1x real time at 100 Hz data
-    assert result["pose_updates_received_per_s"] >= 30, result
-    assert result["rendered_frames_per_s"] > 0.5, result
+    # A frame of 1000 poses is >= 1000 * 3 float32 = 12 kB; smaller websocket frames are GUI traffic.
+    pose_frames = sum(1 for t, n in frames[n0:] if t <= t1 and n >= 1000 * 3 * 4)
+    return {
+        "vehicle_style": style,
+        "vehicles": 1000,
+        "pose_updates_received_per_s": round(pose_frames / (t1 - t0), 1),
+        "rendered_frames_per_s": round(n_raf / ms * 1e3, 1),
+        "server_steps_per_s": round((i1 - i0) / (t1 - t0), 1),
+        "page_errors": errors,
+        "load_average_1min": round(os.getloadavg()[0], 2),
+    }
+
+
+def test_1000_vehicles_update_rate(browser_context):
+    """Frames/s of 1000 playing vehicles in chromium: pose updates received, frames rendered.
+
+    Rendering here is SwiftShader (CPU WebGL). viser's batched meshes upload instance by
+    instance, so moving hulls render slowly there; the points style is the fast path.
+    """
+    results = [_measure_1000(browser_context, style) for style in ("points", "hulls")]
+    RUNS.mkdir(exist_ok=True)
+    (RUNS / "viewer_fps.json").write_text(json.dumps(results, indent=2))
+    print("\nviewer, 1000 vehicles:", json.dumps(results))
+    for r in results:
+        assert r["page_errors"] == [], r
+        assert r["server_steps_per_s"] > 50, r  # the player keeps up with 1x real time at 100 Hz data
+        assert r["pose_updates_received_per_s"] >= 30, r
+        assert r["rendered_frames_per_s"] > 0.5, r  # it renders at all while updating
+    # Rendered frames/s depend on the CPU that SwiftShader shares with everything else on the
+    # machine (load average in the JSON); they are reported, not asserted against the 30 goal.

@@ -115,6 +115,32 @@ def test_set_time_poses_every_node(viewer):
     assert viewer.time_index == rec.n_steps - 1
 
 
+def test_points_style_sends_the_same_poses(viewer):
+    rec = viewer.record
+    viewer.set_time(30)
+    hull_p, hull_q = viewer.vehicle_poses()
+    viewer.set_vehicle_style("points")
+    assert (
+        viewer.vehicle_style == "points" and viewer._scene.vehicle_points.visible and not viewer._scene.vehicles.visible
+    )
+    p, q = viewer.vehicle_poses()
+    np.testing.assert_allclose(p, rec.eta[30, :, :3], atol=_F32_TOL)
+    # Points carry heading and pitch (roll is zero in this record), so the attitude comes back.
+    np.testing.assert_allclose(np.abs(np.sum(q * hull_q, axis=1)), 1.0, atol=1e-5)
+    viewer.set_time(31)
+    np.testing.assert_allclose(viewer.vehicle_poses()[0], rec.eta[31, :, :3], atol=_F32_TOL)
+    # The hidden hulls were not sent meanwhile.
+    np.testing.assert_allclose(viewer._scene.vehicles.batched_positions, hull_p, atol=0)
+    with pytest.raises(ValueError, match="vehicle_style"):
+        viewer.set_vehicle_style("ghosts")
+
+
+def test_auto_style_picks_points_for_big_swarms():
+    with Viewer(swarm_record(n_vehicles=300, n_steps=5)) as big, Viewer(transport_record()) as small:
+        assert big.vehicle_style == "points" and small.vehicle_style == "hulls"
+        assert not big._gui_paths.value and small._gui_paths.value  # paths start hidden for big swarms too
+
+
 def test_scenarios_switch_with_their_vehicle_counts(viewer):
     viewer.set_scenario(1)
     assert viewer.scenario == 1 and viewer.record.n_vehicles == 3
