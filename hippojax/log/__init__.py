@@ -3,7 +3,9 @@
 ``write_run(path, record)`` writes a RunRecord; ``read_run(path)`` gives it back exactly;
 ``read_topics(path)`` returns NumPy arrays per topic; ``McapLogWriter`` is the incremental writer
 (time-based flush, for the on-vehicle runtime and live runs); ``salvage(in, out)`` rescues a file
-cut short. Topics and frames: see ``hippojax/log/_writer.py``. This package imports no jax.
+cut short; ``stream_rollout(step, state, steps, log)`` simulates in jitted chunks and logs each
+finished chunk on a background thread while the next one runs. Topics and frames: see
+``hippojax/log/_writer.py``. This package imports no jax at import time.
 """
 
 from hippojax.log._reader import McapReadError as McapReadError
@@ -17,6 +19,7 @@ from hippojax.log._record import Sphere as Sphere
 from hippojax.log._salvage import salvage as salvage
 from hippojax.log._schemas import FOXGLOVE_SCHEMAS as FOXGLOVE_SCHEMAS
 from hippojax.log._schemas import ROS2_MSGDEFS as ROS2_MSGDEFS
+from hippojax.log._stream import stream_rollout as stream_rollout
 from hippojax.log._writer import WORLD_FROM_NED_XYZW as WORLD_FROM_NED_XYZW
 from hippojax.log._writer import McapLogWriter as McapLogWriter
 from hippojax.log._writer import specific_force as specific_force
@@ -37,5 +40,6 @@ __all__ = [
     "read_topics",
     "salvage",
     "specific_force",
+    "stream_rollout",
     "write_run",
 ]
