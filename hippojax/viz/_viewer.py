@@ -353,6 +353,7 @@ class Viewer:
 
     def _rebuild_kind_toggles(self) -> None:
         kinds = [sg.kind for sg in self._scene.sphere_groups]
+        self._gui_show_folder.visible = bool(kinds)  # no empty "Spheres" box
         for kind, box in list(self._gui_kinds.items()):
             if kind not in kinds:
                 box.remove()

@@ -209,9 +209,12 @@ def _measure_1000(browser_context, style: str) -> dict:
         viewer.play(speed=1.0)
         page.wait_for_timeout(300)
         i0, t0, n0 = viewer.time_index, time.perf_counter(), len(frames)
-        n_raf, ms = page.evaluate(_RAF_JS, 3000)
+        n_raf, ms = page.evaluate(_RAF_JS, 2500)
         t1, i1 = time.perf_counter(), viewer.time_index
         viewer.pause()
+        if style == "points":
+            RUNS.mkdir(exist_ok=True)
+            page.screenshot(path=str(RUNS / "viewer_1000_points.png"))
         page.close()
     # A frame of 1000 poses is >= 1000 * 3 float32 = 12 kB; smaller websocket frames are GUI traffic.
     pose_frames = sum(1 for t, n in frames[n0:] if t <= t1 and n >= 1000 * 3 * 4)
@@ -233,7 +236,6 @@ def test_1000_vehicles_update_rate(browser_context):
     instance, so moving hulls render slowly there; the points style is the fast path.
     """
     results = [_measure_1000(browser_context, style) for style in ("points", "hulls")]
-    RUNS.mkdir(exist_ok=True)
     (RUNS / "viewer_fps.json").write_text(json.dumps(results, indent=2))
     print("\nviewer, 1000 vehicles:", json.dumps(results))
     for r in results:

@@ -139,6 +139,7 @@ def test_auto_style_picks_points_for_big_swarms():
     with Viewer(swarm_record(n_vehicles=300, n_steps=5)) as big, Viewer(transport_record()) as small:
         assert big.vehicle_style == "points" and small.vehicle_style == "hulls"
         assert not big._gui_paths.value and small._gui_paths.value  # paths start hidden for big swarms too
+        assert not big._gui_show_folder.visible and small._gui_show_folder.visible  # no spheres, no box
 
 
 def test_scenarios_switch_with_their_vehicle_counts(viewer):
