@@ -54,12 +54,11 @@ _S = (2,)  # hinge about body z: motion subspace e_wz (angular first)
 
 
 def _joint_X(mp: MultibodyParams, qj: Array) -> list[Array]:
-    """^iX_lambda(i) = Rz(q_i)-turned placement, (6, 6) each."""
-    out = []
-    for i in range(mp.n_joints):
-        R = mp.R_tree[i] @ rot_z(qj[i])
-        out.append(motion_transform(R, mp.p_tree[i]))
-    return out
+    """^iX_lambda(i) = Rz(q_i)-turned placement, (6, 6) each (built batched over the joints)."""
+    if mp.n_joints == 0:
+        return []
+    X = jax.vmap(lambda R, p, t: motion_transform(R @ rot_z(t), p))(mp.R_tree, mp.p_tree, qj)
+    return [X[i] for i in range(mp.n_joints)]
 
 
 def body_transforms(mp: MultibodyParams, q: Array) -> tuple[Array, Array]:
@@ -133,8 +132,44 @@ def mass_matrix(mp: MultibodyParams, q: Array) -> Array:
         return from_fossen_matrix(H)
 
 
+def _body_forces(mp: MultibodyParams, E: Array, vb: Array, ab: Array, current: Array | None) -> Array:
+    """Every body's force at once (vmapped over the N bodies; angular first, body frame).
+
+    E: (N, 3, 3) world-to-body rotations, vb, ab: (N, 6) twists and accelerations.
+    Written for one body and batched: the graph holds one copy of the force model, not
+    N, which is what keeps XLA's compile time down (the model is most of the RNEA).
+    """
+    dt = vb.dtype
+    zeros3 = jnp.zeros(3, dt)
+
+    def one(E_i, v_i, a_i, I_rb, M_A, X_h, D_l, D_q, W, B, r_g, r_b):
+        f = I_rb @ a_i + crf_apply(v_i, I_rb @ v_i)
+        if current is None:
+            vr, cdot = v_i, jnp.zeros(6, dt)
+        else:
+            c_lin = E_i @ current
+            vr = v_i - jnp.concatenate([zeros3, c_lin])
+            cdot = jnp.concatenate([zeros3, -jnp.cross(v_i[:3], c_lin)])
+        f = f + M_A @ (a_i - cdot) + crf_apply(vr, M_A @ vr)
+        vh = X_h @ vr
+        fh = D_l @ vh + (D_q * jnp.abs(vh)[None, :]) @ vh
+        f = f + X_h.T @ fh
+        e_z = E_i[:, 2]  # NED down in the body
+        fg, fb = W * e_z, -B * e_z
+        f_rest = jnp.concatenate([jnp.cross(r_g, fg) + jnp.cross(r_b, fb), fg + fb])
+        return f - f_rest
+
+    return jax.vmap(one)(E, vb, ab, mp.inertia_rb, mp.added_mass, mp.X_hydro, mp.D_lin, mp.D_quad,
+                         mp.weight, mp.buoyancy, mp.r_g, mp.r_b)
+
+
 def _rnea(mp: MultibodyParams, q: Array, v: Array, vdot: Array, current: Array | None) -> Array:
-    """Inverse dynamics minus the external hydro/gravity forces: angular-first at the base."""
+    """Inverse dynamics minus the external hydro/gravity forces: angular-first at the base.
+
+    The force on body i is
+      I_RB a + v x* I_RB v + M_A (a - c_dot) + v_r x* M_A v_r + X_h^T D(v_h) v_h - f_restoring
+    (module docstring); the passes out and back along the chain are the usual RNEA.
+    """
     n = mp.n_joints
     Xs = _joint_X(mp, q[7:])
     # world-to-body rotations from the chain's own transforms (no second FK pass)
@@ -146,27 +181,8 @@ def _rnea(mp: MultibodyParams, q: Array, v: Array, vdot: Array, current: Array |
     for i in range(n):
         ai = Xs[i] @ ab[-1] + crm_apply(vb[i + 1], jnp.zeros(6, q.dtype).at[2].set(v[6 + i]))
         ab.append(ai.at[2].add(vdot[6 + i]))
-    fs = []
-    for i in range(n + 1):
-        Ri = E[i].T
-        e_z = E[i][:, 2]  # NED down in body i
-        vi, ai = vb[i], ab[i]
-        I_rb, M_A = mp.inertia_rb[i], mp.added_mass[i]
-        f = I_rb @ ai + crf_apply(vi, I_rb @ vi)
-        if current is None:
-            vr, cdot = vi, jnp.zeros(6, q.dtype)
-        else:
-            c_lin = Ri.T @ current
-            vr = vi - jnp.concatenate([jnp.zeros(3, q.dtype), c_lin])
-            cdot = jnp.concatenate([jnp.zeros(3, q.dtype), -jnp.cross(vi[:3], c_lin)])
-        f = f + M_A @ (ai - cdot) + crf_apply(vr, M_A @ vr)
-        vh = mp.X_hydro[i] @ vr
-        fh = mp.D_lin[i] @ vh + (mp.D_quad[i] * jnp.abs(vh)[None, :]) @ vh
-        f = f + mp.X_hydro[i].T @ fh
-        fg = mp.weight[i] * e_z
-        fb = -mp.buoyancy[i] * e_z
-        f_rest = jnp.concatenate([jnp.cross(mp.r_g[i], fg) + jnp.cross(mp.r_b[i], fb), fg + fb])
-        fs.append(f - f_rest)
+    F = _body_forces(mp, jnp.stack(E), jnp.stack(vb), jnp.stack(ab), current)
+    fs = [F[i] for i in range(n + 1)]
     tau_j = [None] * n
     for i in range(n, 0, -1):
         tau_j[i - 1] = fs[i][_S[0]]

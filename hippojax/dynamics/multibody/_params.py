@@ -19,8 +19,7 @@ x along the cylinder axis (the thesis's convention):
 
 from __future__ import annotations
 
-from functools import partial
-from typing import Any
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -139,8 +138,18 @@ class MultibodyParams:
           gravity: False zeroes the weights (and, with it, buoyancy: both scale with g).
         The flags only change values, never the trace.
         """
-        out = _build(vehicle, arm, jnp.asarray(rho, vehicle.mass.dtype), link_drag or LinkDrag.default(
-            vehicle.mass.dtype), added_mass, fluid, gravity)
+        dt = vehicle.mass.dtype
+        # only the leaves go into the jitted build: the vehicle's static fields (name,
+        # controlled DOFs, thrusters) and the flags would each key a fresh compile
+        leaves = _VehicleLeaves(*(getattr(vehicle, k) for k in _VehicleLeaves._fields))
+        out = _build(leaves, arm, jnp.asarray(rho, dt), link_drag or LinkDrag.default(dt))
+        zero = lambda *names: {k: jnp.zeros_like(getattr(out, k)) for k in names}
+        if not added_mass:
+            out = out.replace(**zero("added_mass"))
+        if not fluid:
+            out = out.replace(**zero("D_lin", "D_quad", "buoyancy"))
+        if not gravity:
+            out = out.replace(**zero("weight", "buoyancy"))
         check_leaves(out)
         return out
 
@@ -155,9 +164,21 @@ class MultibodyParams:
         return jax.tree.map(lambda x: jnp.asarray(x, dtype), self)
 
 
+class _VehicleLeaves(NamedTuple):
+    mass: Array
+    M_RB: Array
+    M_A: Array
+    D_lin: Array
+    D_quad: Array
+    weight: Array
+    buoyancy: Array
+    r_g: Array
+    r_b: Array
+
+
 # jitted: built eagerly, the ~300 small ops cost seconds of dispatch on a CPU
-@partial(jax.jit, static_argnames=("added_mass", "fluid", "gravity"))
-def _build(vehicle, arm, rho, drag, added_mass, fluid, gravity):
+@jax.jit
+def _build(vehicle, arm, rho, drag):
     dt = vehicle.mass.dtype
     g = vehicle.weight / vehicle.mass
     I6 = jnp.eye(6, dtype=dt)
@@ -202,13 +223,4 @@ def _build(vehicle, arm, rho, drag, added_mass, fluid, gravity):
         D_lin=jnp.stack(Dl), D_quad=jnp.stack(Dq), weight=jnp.stack(weight), buoyancy=jnp.stack(buoy),
         r_g=jnp.stack(r_g), r_b=jnp.stack(r_b),
     )
-    if not added_mass:
-        fields["added_mass"] = jnp.zeros_like(fields["added_mass"])
-    if not fluid:
-        fields["D_lin"] = jnp.zeros_like(fields["D_lin"])
-        fields["D_quad"] = jnp.zeros_like(fields["D_quad"])
-        fields["buoyancy"] = jnp.zeros_like(fields["buoyancy"])
-    if not gravity:
-        fields["weight"] = jnp.zeros_like(fields["weight"])
-        fields["buoyancy"] = jnp.zeros_like(fields["buoyancy"])
     return MultibodyParams(**fields)
