@@ -65,6 +65,12 @@ def _adjust_table(decimals: int, int_digits: int) -> np.ndarray:
     return table
 
 
+@functools.cache
+def _thresholds(decimals: int, int_digits: int) -> np.ndarray:
+    """Scaled values at which one more integer digit is shown: 10, 100, ... times 10**decimals."""
+    return np.array([10**k * 10**decimals for k in range(1, int_digits)], dtype=np.int64)
+
+
 def format_fixed(values: np.ndarray, decimals: int, int_digits: int) -> np.ndarray:
     """Fixed-point decimal text of each value, right-aligned, space-padded.
 
@@ -96,10 +102,9 @@ def format_fixed(values: np.ndarray, decimals: int, int_digits: int) -> np.ndarr
     if decimals:
         out[:, 1 + int_digits] = ord(".")
         out[:, 2 + int_digits :] = digits[:, int_digits:]
-    idx = (v < 0) & (a != 0)  # no "-0.000000"
-    idx = idx.astype(np.int64)
-    for k in range(1, int_digits):  # 2 * (number of integer digits shown - 1)
-        idx += 2 * (a >= 10**k * scale)
+    # row of the adjust table: 2 * (integer digits shown - 1) + negative (no "-0.000000")
+    idx = 2 * np.searchsorted(_thresholds(decimals, int_digits), a, side="right")
+    idx += (v < 0) & (a != 0)
     out += _adjust_table(decimals, int_digits)[idx]
     return out
 
@@ -121,6 +126,7 @@ class JsonTemplate:
 
     def __init__(self) -> None:
         self._parts: list[tuple[str, bytes | tuple[str, int, int]]] = []
+        self._rows: dict[tuple[int, ...], tuple[np.ndarray, list]] = {}
 
     def text(self, s: str) -> JsonTemplate:
         self._parts.append(("text", s.encode()))
@@ -130,21 +136,43 @@ class JsonTemplate:
         self._parts.append(("num", (name, decimals, int_digits)))
         return self
 
-    def encode(self, m: int, cols: dict[str, np.ndarray]) -> np.ndarray:
-        pieces: list[np.ndarray] = []
-        for kind, item in self._parts:
-            if kind == "text":
-                pieces.append(np.frombuffer(item, dtype=np.uint8)[None, :])
-            else:
-                name, dec, nd = item
-                c = cols[name]
-                # a (M, W) uint8 column is already formatted (shared between templates)
-                pieces.append(c if c.dtype == np.uint8 and c.ndim == 2 else format_fixed(c, dec, nd))
-        out = np.empty((m, sum(p.shape[1] for p in pieces)), dtype=np.uint8)
-        c = 0
-        for p in pieces:
-            out[:, c : c + p.shape[1]] = p  # constant text broadcasts over the rows
-            c += p.shape[1]
+    def _row(self, widths: tuple[int, ...]) -> tuple[np.ndarray, list[tuple[int, int, str, int, int]]]:
+        """The constant text of a message with space-filled number holes, and the holes (cached per widths)."""
+        hit = self._rows.get(widths)
+        if hit is None:
+            row, holes, it = bytearray(), [], iter(widths)
+            for kind, item in self._parts:
+                if kind == "text":
+                    row += item
+                else:
+                    name, dec, nd = item
+                    w = next(it)
+                    holes.append((len(row), w, name, dec, nd))
+                    row += b" " * w
+            hit = self._rows[widths] = (np.frombuffer(bytes(row), dtype=np.uint8), holes)
+        return hit
+
+    @staticmethod
+    def _width(c: np.ndarray, dec: int, nd: int) -> int:
+        # a (M, W) uint8 column is already formatted (shared between templates)
+        return c.shape[1] if c.dtype == np.uint8 and c.ndim == 2 else 1 + nd + (1 + dec if dec else 0)
+
+    def widths(self, cols: dict[str, np.ndarray]) -> tuple[int, ...]:
+        return tuple(self._width(cols[it[0]], it[1], it[2]) for kind, it in self._parts if kind == "num")
+
+    def size(self, cols: dict[str, np.ndarray]) -> int:
+        """The length of the messages that ``encode`` makes of ``cols``."""
+        return self._row(self.widths(cols))[0].shape[0]
+
+    def encode(self, m: int, cols: dict[str, np.ndarray], out: np.ndarray | None = None) -> np.ndarray:
+        """The (M, L) uint8 messages; written into ``out`` (any (M, L) uint8 view) when given."""
+        row, holes = self._row(self.widths(cols))
+        if out is None:
+            out = np.empty((m, row.shape[0]), dtype=np.uint8)
+        out[...] = row  # the constant text, one broadcast copy
+        for off, w, name, dec, nd in holes:
+            c = cols[name]
+            out[:, off : off + w] = c if c.dtype == np.uint8 and c.ndim == 2 else format_fixed(c, dec, nd)
         return out
 
 
@@ -207,8 +235,10 @@ class CdrLayout:
     def size(self) -> int:
         return 4 + len(self._buf)
 
-    def encode(self, m: int, cols: dict[str, np.ndarray]) -> np.ndarray:
-        out = np.empty((m, 4 + len(self._buf)), dtype=np.uint8)
+    def encode(self, m: int, cols: dict[str, np.ndarray], out: np.ndarray | None = None) -> np.ndarray:
+        """The (M, size) uint8 messages; written into ``out`` (any (M, size) uint8 view) when given."""
+        if out is None:
+            out = np.empty((m, 4 + len(self._buf)), dtype=np.uint8)
         out[:, :4] = (0, 1, 0, 0)  # CDR_LE encapsulation
         out[:, 4:] = np.frombuffer(bytes(self._buf), dtype=np.uint8)
         body = out[:, 4:]

@@ -22,6 +22,7 @@ multi-core host zstd (which releases the GIL) overlaps with encoding; ``flush`` 
 
 from __future__ import annotations
 
+import functools
 import os
 import queue
 import struct
@@ -60,6 +61,7 @@ _MSG_HEADER_LEN = _MSG_HEADER.size  # 31
 _MSG_FIXED = _MSG_HEADER_LEN - 9  # bytes of a Message record's body before its data
 
 
+@functools.lru_cache(maxsize=256)
 def _message_dtype(payload_len: int) -> np.dtype:
     # numpy structured dtypes are packed (no alignment padding) unless align=True: exactly MCAP's layout
     return np.dtype(
@@ -241,33 +243,39 @@ class McapFile:
 
         log_times: (K,) int64 ns, non-decreasing.  payloads: (K, L) uint8, one row per message.
         """
-        log_times = np.asarray(log_times, dtype=np.int64)
-        k = int(log_times.shape[0])
+        k = int(np.shape(log_times)[0])
         if payloads.ndim != 2 or payloads.shape[0] != k or payloads.dtype != np.uint8:
             raise ValueError(f"payloads must be ({k}, L) uint8, got {payloads.shape} {payloads.dtype}")
+        self.add_encoded(channel_id, log_times, payloads.shape[1], lambda out: out.__setitem__(Ellipsis, payloads))
+
+    def add_encoded(self, channel_id: int, log_times: np.ndarray, length: int, fill) -> None:
+        """Like ``add_messages``, with the payloads written in place: ``fill(out)`` fills the (K, length)
+        uint8 view of the message records' data (strided), so no payload array is built and copied."""
+        log_times = np.asarray(log_times, dtype=np.int64)
+        k = int(log_times.shape[0])
         if k == 0:
             return
-        length = payloads.shape[1]
         rec = np.empty(k, dtype=_message_dtype(length))
         rec["op"] = int(Opcode.MESSAGE)
         rec["len"] = _MSG_FIXED + length
         rec["ch"] = channel_id
         seq0 = self._seq[channel_id]
-        rec["seq"] = (seq0 + np.arange(k, dtype=np.uint64)) & 0xFFFFFFFF
+        rec["seq"] = (seq0 + np.arange(k, dtype=np.int64)) & 0xFFFFFFFF
         self._seq[channel_id] = seq0 + k
         rec["log"] = log_times
         rec["pub"] = log_times
-        rec["data"] = payloads
+        fill(rec["data"])
         size = rec.dtype.itemsize
+        # the records' bytes, viewed (not copied): the chunk is assembled once, on the I/O thread
+        raw = rec.view(np.uint8)
         i = 0
         while i < k:
             room = max(1, (self._chunk_size - self._chunk_len) // size)
             j = min(k, i + room)
-            offsets = self._chunk_len + np.arange(j - i, dtype=np.uint64) * np.uint64(size)
+            offsets = np.arange(self._chunk_len, self._chunk_len + (j - i) * size, size, dtype=np.uint64)
             self._index[channel_id].append((log_times[i:j], offsets))
-            data = rec[i:j].tobytes()
-            self._parts.append(data)
-            self._chunk_len += len(data)
+            self._parts.append(raw[i * size : j * size])
+            self._chunk_len += (j - i) * size
             self._note_times(int(log_times[i:j].min()), int(log_times[i:j].max()), j - i, channel_id)
             if self._chunk_len >= self._chunk_size:
                 self._close_chunk()
@@ -303,20 +311,30 @@ class McapFile:
         """Hands the open chunk to the I/O worker (``pending_since`` stays until ``flush``)."""
         if not self._chunk_len:
             return
-        raw = b"".join(self._parts)
+        parts = self._parts
         index, t0, t1 = self._index, int(self._chunk_t0 or 0), int(self._chunk_t1)
         self._reset_chunk()
-        self._io(lambda: self._write_chunk(raw, index, t0, t1))
+        self._io(lambda: self._write_chunk(parts, index, t0, t1))
 
-    def _write_chunk(self, raw: bytes, index: dict, t0: int, t1: int) -> None:
-        compressed = self._zstd.compress(raw)
+    def _write_chunk(self, parts: list, index: dict, t0: int, t1: int) -> None:
+        # the parts (bytes and uint8 views of message records) go straight through zstd's streaming
+        # compressor and the CRC, without joining them: both release the GIL, so the encoding and the
+        # simulation keep running on the other threads meanwhile
+        size = sum(len(p) if isinstance(p, bytes) else p.nbytes for p in parts)
+        cobj = self._zstd.compressobj(size=size)
+        out = [cobj.compress(p) for p in parts]
+        out.append(cobj.flush())
+        compressed = b"".join(out)
+        crc = 0
+        for p in parts:
+            crc = zlib.crc32(p, crc)
         chunk = Chunk(
             compression="zstd",
             data=compressed,
             message_start_time=t0,
             message_end_time=t1,
-            uncompressed_crc=zlib.crc32(raw),
-            uncompressed_size=len(raw),
+            uncompressed_crc=crc,
+            uncompressed_size=size,
         )
         chunk_start, chunk_length = self._write_record(chunk)
         index_offsets: dict[int, int] = {}
@@ -340,7 +358,7 @@ class McapFile:
                 message_index_length=self._pos - index_start,
                 compression="zstd",
                 compressed_size=len(compressed),
-                uncompressed_size=len(raw),
+                uncompressed_size=size,
             )
         )
 

@@ -282,8 +282,14 @@ class McapLogWriter:
             raise ValueError(f"{topic}: rows of {n} values, but the channel has {ch.n}")
         return ch
 
+    def _emit(self, cid: int, t: np.ndarray, enc: JsonTemplate | CdrLayout, cols: dict[str, np.ndarray]) -> None:
+        """K messages of one template, encoded straight into the chunk's message records."""
+        k = t.shape[0]
+        size = enc.size if isinstance(enc, CdrLayout) else enc.size(cols)
+        self._file.add_encoded(cid, t, size, lambda out: enc.encode(k, cols, out=out))
+
     def _write_series_rows(self, ch: _SeriesChannel, t: np.ndarray, rows: np.ndarray) -> None:
-        self._file.add_messages(ch.cid, t, ch.layout.encode(t.shape[0], {"t": t, "v": rows}))
+        self._emit(ch.cid, t, ch.layout, {"t": t, "v": rows})
 
     def _template(self, key: tuple, build) -> Any:
         tpl = self._templates.get(key)
@@ -294,7 +300,6 @@ class McapLogWriter:
     def _write_frames(self, t: np.ndarray, frames: list[tuple[str, np.ndarray, np.ndarray]],
                       fields: list[dict[str, np.ndarray]] | None = None) -> None:
         """ned -> child transforms; frames: (child, p (K,3) in n, q (K,4) wxyz); fields: preformatted JSON."""
-        k = t.shape[0]
         if self.ros2:
             def build():
                 lay = CdrLayout().u32(len(frames))
@@ -306,7 +311,7 @@ class McapLogWriter:
             for i, (_, p, q) in enumerate(frames):
                 cols[f"p{i}"] = p
                 cols[f"q{i}"] = _wxyz_to_xyzw(q)
-            self._file.add_messages(self._channel("/tf", "tf2_msgs/msg/TFMessage"), t, lay.encode(k, cols))
+            self._emit(self._channel("/tf", "tf2_msgs/msg/TFMessage"), t, lay, cols)
             return
         cid = self._channel("/tf", "foxglove.FrameTransform")
         if fields is None:
@@ -315,7 +320,7 @@ class McapLogWriter:
             fields = _cols(t, p, q)
         for (child, _, _), cols in zip(frames, fields):
             tpl = self._template(("ft", "ned", child), lambda c=child: _frame_transform_template("ned", c))
-            self._file.add_messages(cid, t, tpl.encode(k, cols))
+            self._emit(cid, t, tpl, cols)
 
     def _write_static(self, t: np.ndarray) -> None:
         """world -> ned and (foxglove) the scene entities at the times t (K,): t0 and every scene period."""
@@ -327,11 +332,11 @@ class McapLogWriter:
                 lambda: CdrLayout().u32(1).time("t").string("world").string("ned").f64s("p", 3).f64s("q", 4),
             )
             cid = self._channel("/tf_static", "tf2_msgs/msg/TFMessage", transient_local=True)
-            self._file.add_messages(cid, t, lay.encode(k, {"t": t, "p": np.zeros((k, 3)), "q": q}))
+            self._emit(cid, t, lay, {"t": t, "p": np.zeros((k, 3)), "q": q})
             return
         tpl = self._template(("ft", "world", "ned"), lambda: _frame_transform_template("world", "ned"))
         cid = self._channel("/tf", "foxglove.FrameTransform")
-        self._file.add_messages(cid, t, tpl.encode(k, _cols(t, np.zeros((k, 1, 3)), q[:, None])[0]))
+        self._emit(cid, t, tpl, _cols(t, np.zeros((k, 1, 3)), q[:, None])[0])
         # the scene differs between times only in its stamps: serialise once, substitute the stamps
         marker = '"sec":4294967295,"nsec":999999999'
         text = json.dumps(self.scene_update(4294967295 * _S + 999999999), separators=(",", ":"))
@@ -508,18 +513,18 @@ class McapLogWriter:
         qx = _wxyz_to_xyzw(q_wxyz)
         if not self.ros2:
             tpl = self._template(("pose", name), lambda: _pose_in_frame_template("ned"))
-            self._file.add_messages(self._channel(f"/{name}/pose", "foxglove.PoseInFrame"), t, tpl.encode(k, fields))
+            self._emit(self._channel(f"/{name}/pose", "foxglove.PoseInFrame"), t, tpl, fields)
             return
         lay = self._template(("ps", name), lambda: CdrLayout().time("t").string("ned").f64s("p", 3).f64s("q", 4))
         cid = self._channel(f"/{name}/pose", "geometry_msgs/msg/PoseStamped")
-        self._file.add_messages(cid, t, lay.encode(k, {"t": t, "p": p, "q": qx}))
+        self._emit(cid, t, lay, {"t": t, "p": p, "q": qx})
         if nu is None:
             return
         lay = self._template(("odom", name), lambda: CdrLayout().time("t").string("ned").string(name)
                              .f64s("p", 3).f64s("q", 4).f64_const(np.zeros(36))
                              .f64s("v", 3).f64s("w", 3).f64_const(np.zeros(36)))
         cid = self._channel(f"/{name}/odom", "nav_msgs/msg/Odometry")
-        self._file.add_messages(cid, t, lay.encode(k, {"t": t, "p": p, "q": qx, "v": nu[:, :3], "w": nu[:, 3:]}))
+        self._emit(cid, t, lay, {"t": t, "p": p, "q": qx, "v": nu[:, :3], "w": nu[:, 3:]})
         unknown = np.zeros(9)
         unknown[0] = -1.0  # sensor_msgs/Imu: covariance[0] = -1 means "not provided"
         lay = self._template(("imu", name, accel is None), lambda: CdrLayout().time("t").string(name)
@@ -527,7 +532,7 @@ class McapLogWriter:
                              .f64s("a", 3).f64_const(unknown if accel is None else np.zeros(9)))
         cid = self._channel(f"/{name}/imu", "sensor_msgs/msg/Imu")
         a = np.zeros((k, 3)) if accel is None else accel
-        self._file.add_messages(cid, t, lay.encode(k, {"t": t, "q": qx, "w": nu[:, 3:], "a": a}))
+        self._emit(cid, t, lay, {"t": t, "q": qx, "w": nu[:, 3:], "a": a})
 
     def write_series(self, name: str, t_ns, values, columns: list[str] | None = None) -> None:
         """A controller or estimator internal: t_ns int or (K,), values (k,) or (K, ...) rows."""
