@@ -423,6 +423,7 @@ class Viewer:
                         ),
                         title="position in n",
                         aspect=1.6,
+                        scales={"x": {"time": False}},  # seconds since the start, not a wall-clock axis
                         order=1,
                     ),
                     self.server.gui.add_uplot(
@@ -436,6 +437,7 @@ class Viewer:
                         ),
                         title="attitude (ZYX Euler)",
                         aspect=1.6,
+                        scales={"x": {"time": False}},  # seconds since the start, not a wall-clock axis
                         order=2,
                     ),
                 ]
