@@ -12,9 +12,10 @@ Fossen dynamics) at dt = 0.02 s for 30000 steps, float32 on the host CPU, compil
 * ``sim_chunked``: the same run as ``hippojax.log.stream_rollout`` runs it (jitted scans of
   ``chunk_steps``, the state carried), with a logger that does nothing: the cost of chunking alone.
 * ``log/<variant>_pipelined``: ``stream_rollout`` writing an MCAP (``McapLogWriter``) on a background
-  thread while the next chunk simulates: eta and nu of every vehicle (lossless, and the viewing
-  topics /tf, /<vehicle>/pose, or ROS 2 pose/odom/imu), the §7.1 swarm sphere G(t) (moving, on
-  /tf and in /scene), and the controller internals eta_d, tau and thrust as typed series.
+  thread while the next chunk simulates, with ``hippojax.log.world_logger``: eta and nu of every
+  vehicle (lossless, and the viewing topics /tf, /<vehicle>/pose, or ROS 2 pose/odom/imu), the
+  §7.1 swarm sphere G(t) (moving, on /tf and in /scene), and the controller internals eta_d, tau
+  and thrust as typed series.
 * ``log/<variant>_inline``: the same file with the logging done between chunks (no overlap).
 
 Variants: ``foxglove_json`` (50 Hz), ``ros2`` (50 Hz) and ``foxglove_json_viz10hz`` (the viewing
@@ -35,34 +36,10 @@ import time
 
 import numpy as np
 
-__all__ = ["run", "swarm_logger"]
+__all__ = ["run"]
 
 _DT = 0.02  # 50 Hz
 _VARIANTS = (("foxglove_json", False, None), ("ros2", True, None), ("foxglove_json_viz10hz", False, 10.0))
-
-
-def swarm_logger(writer, world, dt_ns: int):
-    """The ``log(k0, outs)`` of ``stream_rollout`` for ``hippojax.sim.world_step`` of a swarm World.
-
-    outs = (x, eta_d, thrust, tau) of K steps: x at t_{k+1}, the rest at t_k (the step's start).
-    Declares the swarm sphere G(t) (moving); the initial state must be written by the caller.
-    """
-    G0 = np.asarray(world.mission.G0, np.float64)
-    G_vel = np.asarray(world.mission.G_vel, np.float64)
-    writer.add_sphere("swarm", float(world.swarm.R), kind="swarm")
-
-    def log(k0: int, outs) -> None:
-        x, eta_d, thrust, tau = outs
-        k = x.shape[0]
-        t = (k0 + np.arange(k, dtype=np.int64)) * dt_ns
-        t1 = t + dt_ns
-        writer.write_states(t1, x[..., :6], x[..., 6:])
-        writer.write_sphere("swarm", t1, G0 + G_vel * (t1[:, None] * 1e-9))
-        writer.write_series("control/eta_d", t, eta_d)
-        writer.write_series("control/tau", t, tau)
-        writer.write_series("control/thrust", t, thrust)
-
-    return log
 
 
 def _open_loop(n_vehicles: int, steps: int):
@@ -98,14 +75,13 @@ def _closed_loop_rows(steps: int, repeats: int, chunk_steps: int) -> list[dict]:
     import jax.numpy as jnp
 
     from hippojax import sim
-    from hippojax.log import McapLogWriter, stream_rollout
+    from hippojax.log import McapLogWriter, stream_rollout, world_logger
     from hippojax.swarm import scenarios as sc
 
     spec = sc.swarm_7_1(dt=_DT, duration=steps * _DT, dtype=jnp.float32)
     world = spec.world
     names = [f"auv{i}" for i in range(spec.eta0.shape[0])]
     s0 = sim.init_state(world, spec.eta0, spec.key)
-    dt_ns = int(round(_DT * 1e9))
     whole = jax.jit(lambda s: sim.rollout(world, s, steps))
 
     def step(s):
@@ -122,8 +98,7 @@ def _closed_loop_rows(steps: int, repeats: int, chunk_steps: int) -> list[dict]:
         def go():
             with McapLogWriter(path, names, ros2=ros2, viz_rate_hz=viz_hz,
                                metadata={"benchmark": "hippojax._bench.log", "scenario": spec.name}) as w:
-                w.write_states(np.array([0], np.int64), np.asarray(s0.x[None, :, :6]), np.asarray(s0.x[None, :, 6:]))
-                final = stream_rollout(step, s0, steps, swarm_logger(w, world, dt_ns), chunk_steps=chunk_steps,
+                final = stream_rollout(step, s0, steps, world_logger(w, world, s0), chunk_steps=chunk_steps,
                                        pipelined=pipelined)
                 jax.block_until_ready(final)
             return final

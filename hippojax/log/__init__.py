@@ -4,8 +4,9 @@
 ``read_topics(path)`` returns NumPy arrays per topic; ``McapLogWriter`` is the incremental writer
 (time-based flush, for the on-vehicle runtime and live runs); ``salvage(in, out)`` rescues a file
 cut short; ``stream_rollout(step, state, steps, log)`` simulates in jitted chunks and logs each
-finished chunk on a background thread while the next one runs. Topics and frames: see
-``hippojax/log/_writer.py``. This package imports no jax at import time.
+finished chunk on a background thread while the next one runs (``world_logger`` logs the swarm
+world's step). Topics and frames: see ``hippojax/log/_writer.py``. This package imports no jax at
+import time.
 """
 
 from hippojax.log._reader import McapReadError as McapReadError
@@ -20,6 +21,7 @@ from hippojax.log._salvage import salvage as salvage
 from hippojax.log._schemas import FOXGLOVE_SCHEMAS as FOXGLOVE_SCHEMAS
 from hippojax.log._schemas import ROS2_MSGDEFS as ROS2_MSGDEFS
 from hippojax.log._stream import stream_rollout as stream_rollout
+from hippojax.log._stream import world_logger as world_logger
 from hippojax.log._writer import WORLD_FROM_NED_XYZW as WORLD_FROM_NED_XYZW
 from hippojax.log._writer import McapLogWriter as McapLogWriter
 from hippojax.log._writer import specific_force as specific_force
@@ -41,5 +43,6 @@ __all__ = [
     "salvage",
     "specific_force",
     "stream_rollout",
+    "world_logger",
     "write_run",
 ]

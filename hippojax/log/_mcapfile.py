@@ -16,8 +16,10 @@ Inside a chunk, messages are grouped by channel, each group in time order; MCAP 
 chunk's records to be in log-time order across channels (indexed readers sort with the message
 indexes), and grouping similar messages compresses better.
 
-Compression, CRCs and file writes run on one I/O thread, in submission order, so that on a
-multi-core host zstd (which releases the GIL) overlaps with encoding; ``flush`` waits for it.
+Messages are encoded in place into their records (``add_encoded``); a chunk is a list of views of
+those records, streamed through zstd and the CRC without being joined. Compression, CRCs and file
+writes run on one I/O thread, in submission order, so that zstd and zlib (which release the GIL)
+overlap with the encoding and the simulation; ``flush`` waits for it.
 """
 
 from __future__ import annotations

@@ -9,7 +9,12 @@ I/O thread. A bounded queue of ``queue_chunks`` chunks holds the simulation back
 falls behind, so memory stays bounded. ``log`` is called in chunk order, exactly as with
 ``pipelined=False``; a file written either way is the same run.
 
-This module imports jax only inside the function (hippojax.log imports no jax).
+The jitted chunk is cached per (``step``, chunk length): pass the same ``step`` object to run again
+without compiling. Durability: what ``log`` has written obeys the writer's ``flush_interval_s``; a
+killed process also loses the chunks still simulating or queued (at most ``queue_chunks`` + 2 chunks'
+wall time), which a simulation can recompute.
+
+This module imports jax only inside the function (hippojax.log imports no jax at import time).
 """
 
 from __future__ import annotations
@@ -20,7 +25,7 @@ import threading
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["stream_rollout"]
+__all__ = ["stream_rollout", "world_logger"]
 
 
 @functools.lru_cache(maxsize=32)
@@ -112,3 +117,44 @@ def stream_rollout(
     if failed:
         raise failed[0]
     return state
+
+
+def world_logger(writer: Any, world: Any, state0: Any, *, internals: bool = True) -> Callable[[int, Any], None]:
+    """The ``log`` of ``stream_rollout`` for the swarm world step (``hippojax.sim.world_step``).
+
+    Use as ``stream_rollout(step, state0, steps, world_logger(w, world, state0))`` with
+    ``step = lambda s: hippojax.sim.world_step(world, s)`` (one function object, kept for reruns).
+    Writes the initial state now, declares the swarm sphere G(t) (moving, radius ``world.swarm.R``)
+    and the mission's obstacles (fixed), and then per chunk of outputs (x, eta_d, thrust, tau):
+    the vehicles' states x at t_{k+1}, G(t_{k+1}), and with ``internals`` the series
+    ``control/eta_d`` (N, 6), ``control/tau`` (N, 6) and ``control/thrust`` (N, n) at t_k, the
+    start of the step they act over. t_k = k dt in int ns, k counted from ``state0.k``.
+    """
+    import numpy as np
+
+    # dt as the shortest decimal of its own precision: float32 0.05 is 0.05 s, not 50000000.7 ns
+    dt_ns = int(round(float(np.format_float_positional(np.asarray(world.dt)[()], unique=True)) * 1e9))
+    k_start = int(np.asarray(state0.k))
+    G0 = np.asarray(world.mission.G0, np.float64)
+    G_vel = np.asarray(world.mission.G_vel, np.float64)
+    t0 = np.array([k_start * dt_ns], np.int64)
+    x0 = np.asarray(state0.x, np.float64)
+    writer.add_sphere("swarm", float(world.swarm.R), kind="swarm")
+    for i, (c, r) in enumerate(zip(np.asarray(world.mission.obstacles), np.asarray(world.mission.obstacle_radius))):
+        writer.add_sphere(f"obstacle{i}", float(r), kind="obstacle", center=np.asarray(c, np.float64),
+                          t_ns=int(t0[0]))
+    writer.write_states(t0, x0[None, :, :6], x0[None, :, 6:])
+    writer.write_sphere("swarm", t0, G0 + G_vel * (t0[:, None] * 1e-9))
+
+    def log(k0: int, outs: Any) -> None:
+        x, eta_d, thrust, tau = outs
+        t = (k_start + k0 + np.arange(x.shape[0], dtype=np.int64)) * dt_ns
+        t1 = t + dt_ns
+        writer.write_states(t1, x[..., :6], x[..., 6:])
+        writer.write_sphere("swarm", t1, G0 + G_vel * (t1[:, None] * 1e-9))
+        if internals:
+            writer.write_series("control/eta_d", t, eta_d)
+            writer.write_series("control/tau", t, tau)
+            writer.write_series("control/thrust", t, thrust)
+
+    return log

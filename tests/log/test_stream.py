@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import threading
 import time
+from types import SimpleNamespace
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from hippojax.log import McapLogWriter, read_run, read_topics, stream_rollout
+from hippojax.log import McapLogWriter, read_run, read_topics, stream_rollout, world_logger
 
 _DT_NS = 20_000_000
 _N = 3
@@ -112,3 +114,47 @@ def test_timed_flush_holds_while_streaming(tmp_path):
     _write(path, pipelined=True, steps=100, chunk_steps=10, flush_interval_s=0.2, extra=peek)
     assert seen[40] >= 1 + 50  # the initial state and steps 0..49 (chunks up to k0 = 40)
     assert read_run(path).n_steps == 101
+
+
+class _State(NamedTuple):
+    k: jax.Array
+    x: jax.Array
+
+
+def test_world_logger_writes_states_swarm_sphere_obstacles_and_internals(tmp_path):
+    """The swarm world's outputs (x, eta_d, thrust, tau) at the right times, with a stand-in world."""
+    dt = 0.05
+    world = SimpleNamespace(
+        dt=np.float32(dt), swarm=SimpleNamespace(R=np.float32(3.0)),
+        mission=SimpleNamespace(G0=np.array([0.0, 0.0, 5.0]), G_vel=np.array([0.1, 0.0, 0.0]),
+                                obstacles=np.array([[12.0, 0.3, 5.0]]), obstacle_radius=np.array([1.0])))
+
+    def step(s):
+        x_next, (_, tau) = _step(s.x)
+        eta_d = s.x[:, :6] + 1.0
+        thrust = jnp.stack([tau[:, 0], tau[:, 5], -tau[:, 0], jnp.full((_N,), s.k, tau.dtype)], axis=1)
+        return _State(s.k + 1, x_next), (x_next, eta_d, thrust, tau)
+
+    s0 = _State(jnp.asarray(7, jnp.int32), _X0)  # a run that goes on from step 7
+    steps = 45
+    path = tmp_path / "world.mcap"
+    with McapLogWriter(path, [f"auv{i}" for i in range(_N)]) as w:
+        final = stream_rollout(step, s0, steps, world_logger(w, world, s0), chunk_steps=20)
+    assert int(final.k) == 7 + steps
+    rec = read_run(path)
+    dt_ns = 50_000_000
+    np.testing.assert_array_equal(rec.t_ns, (7 + np.arange(steps + 1)) * dt_ns)
+    _, (xs, taus) = jax.lax.scan(lambda c, _: _step(c), _X0, None, length=steps)
+    np.testing.assert_allclose(rec.eta[0], np.asarray(_X0)[:, :6])
+    np.testing.assert_allclose(rec.eta[1:], np.asarray(xs)[..., :6], rtol=1e-12, atol=1e-12)
+    spheres = {s.name: s for s in rec.spheres}
+    assert spheres["swarm"].kind == "swarm" and spheres["swarm"].radius == 3.0
+    t_s = rec.t_ns * 1e-9
+    np.testing.assert_allclose(spheres["swarm"].center, world.mission.G0 + world.mission.G_vel * t_s[:, None])
+    np.testing.assert_array_equal(spheres["obstacle0"].center, [12.0, 0.3, 5.0])
+    assert spheres["obstacle0"].radius == 1.0
+    # internals at t_k (the step's start): row j is step j; thrust's last column is k
+    assert rec.series["control/thrust"].shape == (steps + 1, _N, 4)
+    np.testing.assert_array_equal(rec.series["control/thrust"][:-1, 0, 3], 7 + np.arange(steps))
+    np.testing.assert_allclose(rec.series["control/tau"][:-1], np.asarray(taus), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(rec.series["control/eta_d"][1:-1], np.asarray(xs)[:-1, :, :6] + 1.0, rtol=1e-12)
