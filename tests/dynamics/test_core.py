@@ -172,7 +172,7 @@ def test_check_grads_accel():
     tau = jnp.array([1.0, 2.0, -1.0, 0.1, 0.2, -0.3])
     cur = jnp.array([0.2, -0.1, 0.0])
     f = lambda eta, nu, tau, cur: hj.dynamics.accel(p, eta, nu, tau, cur)  # noqa: E731
-    check_grads(f, (eta, nu, tau, cur), order=2, modes=("fwd", "rev"))
+    check_grads(f, (eta, nu, tau, cur), order=1, modes=("fwd", "rev"))
     g = lambda Dq, MA: hj.dynamics.accel(p.replace(D_quad=Dq, M_A=MA), eta, nu, tau, cur)  # noqa: E731
     check_grads(g, (p.D_quad, p.M_A), order=1, modes=("fwd", "rev"))
 

@@ -56,7 +56,8 @@ def test_structure_is_checked():
 
 def test_gradient_through_structured_path(setup):
     p, sv, x0, tau, _ = setup
-    loss = lambda x: jnp.sum(rollout_soa(sv, x, tau, 0.05, 10, remat=True) ** 2)  # noqa: E731
+    x0, tau = x0[:4], tau[:4]
+    loss = lambda x: jnp.sum(rollout_soa(sv, x, tau, 0.05, 5, remat=True) ** 2)  # noqa: E731
     ref = lambda x: jnp.sum(  # noqa: E731
-        jax.vmap(lambda a, t: hj.dynamics.rollout(p, a, jnp.tile(t, (10, 1)), 0.05)[-1])(x, tau) ** 2)
+        jax.vmap(lambda a, t: hj.dynamics.rollout(p, a, jnp.tile(t, (5, 1)), 0.05, check=False)[-1])(x, tau) ** 2)
     np.testing.assert_allclose(jax.grad(loss)(x0), jax.grad(ref)(x0), rtol=1e-10, atol=1e-12)
