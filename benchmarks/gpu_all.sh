@@ -15,14 +15,14 @@ python3 -c "import jax; print('jax', jax.__version__, jax.devices())" | tee -a "
 for suite in ${1:-core swarm multibody}; do
   case $suite in
     core)
-      timeout 240 python3 benchmarks/gpu_core.py "$OUT/gpu_core.json" 2>&1 | grep -v -i warning | tail -45
-      timeout 200 python3 -m hippojax.cli bench --suite core --sizes 1,1000,100000,1000000 --steps 200 \
+      timeout 170 python3 benchmarks/gpu_core.py "$OUT/gpu_core.json" 2>&1 | grep -v -i warning | tail -45
+      timeout 150 python3 -m hippojax.cli bench --suite core --sizes 1000,100000,1000000 --steps 200 \
         --out "$OUT/core-gpu.json" 2>&1 | grep -v "^bench" | tail -25 ;;
     swarm)
-      timeout 200 python3 -m hippojax.cli bench --suite swarm --sizes 1,1000,10000,100000 --steps 200 \
+      timeout 120 python3 -m hippojax.cli bench --suite swarm --sizes 1,1000,10000,100000 --steps 200 \
         --out "$OUT/swarm-gpu.json" 2>&1 | grep -v "^bench" | tail -25 ;;
     multibody)
-      timeout 200 python3 -m hippojax.cli bench --suite multibody --sizes 1,1000,100000 --steps 100 \
+      timeout 120 python3 -m hippojax.cli bench --suite multibody --sizes 1,1000,100000 --steps 100 \
         --out "$OUT/multibody-gpu.json" 2>&1 | grep -v "^bench" | tail -25 ;;
   esac
 done

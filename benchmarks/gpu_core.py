@@ -42,8 +42,8 @@ def main(out_path: str) -> None:
     x0 = jax.random.uniform(k1, (n, 12), jnp.float32, -0.5, 0.5)
     tau = jax.random.uniform(k2, (n, 6), jnp.float32, -3.0, 3.0)
     best = None
-    for block in (128, 256, 512, 1024):
-        for warps in (1, 2, 4, 8):
+    for block in (128, 256, 512):
+        for warps in (2, 4):
             if block // (32 * warps) < 1:
                 continue
             fn = jax.jit(lambda x, t, b=block, w=warps: rollout_pallas(sv, x, t, dt, steps, block=b, num_warps=w))
