@@ -22,7 +22,7 @@ import json
 
 import numpy as np
 
-__all__ = ["quat_wxyz_from_euler", "format_fixed", "JsonTemplate", "CdrLayout", "time_fields"]
+__all__ = ["quat_wxyz_from_euler", "format_fixed", "fit_digits", "JsonTemplate", "CdrLayout", "time_fields"]
 
 _SPACE = ord(" ")
 # "0000".."9999" as a (10000, 4) byte table: numbers are cut into 4-digit groups and looked up
@@ -107,6 +107,22 @@ def format_fixed(values: np.ndarray, decimals: int, int_digits: int) -> np.ndarr
     idx += (v < 0) & (a != 0)
     out += _adjust_table(decimals, int_digits)[idx]
     return out
+
+
+def fit_digits(values: np.ndarray, decimals: int, max_digits: int) -> int:
+    """The fewest integer digits (>= 1, <= max_digits) that ``format_fixed`` needs for every value.
+
+    Writers size a block's number fields with it: a 60 m position takes "  62.049126", not
+    "      62.049126". Values beyond max_digits get max_digits (and ``format_fixed`` raises on them).
+    """
+    v = np.asarray(values, dtype=np.float64)
+    if v.size == 0:
+        return 1
+    with np.errstate(invalid="ignore"):
+        top = np.rint(np.nanmax(np.abs(v)) * 10**decimals) if np.isfinite(v).all() else np.inf
+    if not np.isfinite(top):
+        return max_digits
+    return int(min(max_digits, 1 + np.searchsorted(_thresholds(decimals, max_digits), int(top), side="right")))
 
 
 def time_fields(t_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -43,7 +43,15 @@ from typing import Any
 
 import numpy as np
 
-from hippojax.log._encode import CdrLayout, JsonTemplate, format_fixed, json_str, quat_wxyz_from_euler, time_fields
+from hippojax.log._encode import (
+    CdrLayout,
+    JsonTemplate,
+    fit_digits,
+    format_fixed,
+    json_str,
+    quat_wxyz_from_euler,
+    time_fields,
+)
 from hippojax.log._mcapfile import McapFile
 from hippojax.log._record import Body, RunRecord, Sphere
 from hippojax.log._schemas import ROS2_MSGDEFS, SERIES_TYPE, foxglove_schema_bytes
@@ -124,9 +132,10 @@ def _cols(t_ns: np.ndarray, p: np.ndarray, q_xyzw: np.ndarray) -> list[dict[str,
     """
     k, m = p.shape[:2]
     sec, nsec = time_fields(t_ns)
-    fs = format_fixed(sec, 0, _SEC_INT)
+    # integer digits sized to the block (at most _SEC_INT, _POS_INT): fewer bytes to build and compress
+    fs = format_fixed(sec, 0, fit_digits(sec, 0, _SEC_INT))
     fn = format_fixed(nsec, 0, 9)
-    fp = format_fixed(p.reshape(-1), _POS_DEC, _POS_INT).reshape(k, m, 3, -1)
+    fp = format_fixed(p.reshape(-1), _POS_DEC, fit_digits(p, _POS_DEC, _POS_INT)).reshape(k, m, 3, -1)
     fq = format_fixed(q_xyzw.reshape(-1), _QUAT_DEC, 1).reshape(k, m, 4, -1)
     out = []
     for j in range(m):

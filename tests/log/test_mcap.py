@@ -283,3 +283,19 @@ def test_viz_rate_thins_the_viewing_topics_only(tmp_path):
     t = topics["/auv0/pose"]["log_time_ns"]
     assert t.shape[0] == 40 and np.all(np.diff(t) == 100_000_000)  # one per 0.1 s of log time
     _assert_same_record(rec, read_run(path))  # the lossless topics keep every step
+
+
+def test_number_fields_are_sized_to_the_block():
+    from hippojax.log._encode import fit_digits
+
+    assert fit_digits([0.0, -0.4], 6, 6) == 1
+    assert fit_digits([9.9999994], 6, 6) == 1 and fit_digits([9.9999996], 6, 6) == 2  # rounds up to 10
+    assert fit_digits([-62.04, 3.0], 6, 6) == 2 and fit_digits([599], 0, 10) == 3
+    assert fit_digits([1e9], 6, 6) == 6  # too big: format_fixed raises on it
+    with pytest.raises(ValueError, match="integer digits"):
+        format_fixed(np.array([1e9]), 6, fit_digits([1e9], 6, 6))
+    for v in (np.array([-62.049126, 0.5, 99.25]), np.array([0.0, -1e-7])):
+        text = bytes(format_fixed(v, 6, fit_digits(v, 6, 6)).reshape(-1)).decode()
+        width = len(text) // v.size
+        parsed = [float(text[i * width:(i + 1) * width]) for i in range(v.size)]
+        np.testing.assert_allclose(parsed, v, atol=_POS_TOL)
