@@ -23,8 +23,8 @@ from PIL import Image
 
 from hippojax.viz import Viewer, export_static
 
-# The viser client connects within ~1-4 s on a loaded 2-core machine; give it room.
-_CONNECT_S = 30.0
+# The viser client connects in ~1-4 s on a quiet 2-core machine, but took > 30 s at load average 10.
+_CONNECT_S = 90.0
 
 
 def _wait(cond, timeout_s: float, what: str, poll_s: float = 0.05):

@@ -247,8 +247,8 @@ def test_follow_a_growing_mcap(tmp_path):
             for k in range(10, 60, 10):
                 w.write_states(rec.t_ns[k : k + 10], rec.eta[k : k + 10])
                 w.flush()
-                _wait(lambda k=k: v.record.n_steps == k + 10, 15, f"{k + 10} steps read back")
-            assert v.time_index == 59
+                _wait(lambda k=k: v.time_index == k + 9, 15, f"{k + 10} steps read back and shown")
+            assert v.record.n_steps == 60
             np.testing.assert_allclose(v.vehicle_poses()[0], rec.eta[59, :, :3], atol=_F32_TOL)
 
 
