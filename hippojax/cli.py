@@ -1,8 +1,8 @@
 """The ``hippojax`` command.
 
 Each subcommand lives in its own module, which provides ``add_arguments(parser)`` and
-``run(args) -> int``. Those modules import jax and other heavy packages inside
-``run`` only, so ``hippojax --help`` stays fast.
+``run(args) -> int``. Only the chosen subcommand's module is imported, so ``hippojax
+--help`` stays fast and a part whose optional dependency is missing cannot break the rest.
 """
 
 from __future__ import annotations
@@ -20,19 +20,22 @@ _COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
-def _parser() -> argparse.ArgumentParser:
+def _parser(command: str | None) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hippojax", description="Differentiable, batched simulation and control of underwater vehicles.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module, help_text) in _COMMANDS.items():
         p = sub.add_parser(name, help=help_text)
         p.set_defaults(_module=module)
-        importlib.import_module(module).add_arguments(p)
+        if name == command:  # only the chosen subcommand's module is imported
+            importlib.import_module(module).add_arguments(p)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = _parser()
+    argv = sys.argv[1:] if argv is None else argv
+    command = next((a for a in argv if not a.startswith("-")), None)
+    parser = _parser(command if command in _COMMANDS else None)
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
