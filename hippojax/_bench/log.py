@@ -20,7 +20,8 @@ Fossen dynamics) at dt = 0.02 s for 30000 steps, float32 on the host CPU, compil
 
 Variants: ``foxglove_json`` (50 Hz), ``ros2`` (50 Hz) and ``foxglove_json_viz10hz`` (the viewing
 topics at 10 Hz, the lossless topics at 50 Hz). ``overhead_s`` = wall(simulate + log) - wall(sim);
-``fraction`` = overhead_s / wall(sim). Repeats are interleaved (sim, then each variant) and the
+``fraction`` = overhead_s / wall(sim), on medians; ``fraction_min`` the same on the fastest run of
+each case. Repeats are interleaved (sim, then each variant) and the
 medians reported, because this host is shared; CPU seconds (process, all threads) are less
 sensitive to load than wall time. The open-loop row (``open_loop/...``: FeelHippo under
 ``jax.vmap`` with a constant wrench, then ``write_run`` of the finished trajectory) is kept for
@@ -127,13 +128,16 @@ def _closed_loop_rows(steps: int, repeats: int, chunk_steps: int) -> list[dict]:
                     stats[name] = _file_stats(path)
     med = {k: (statistics.median(w for w, _ in v), statistics.median(c for _, c in v)) for k, v in times.items()}
     sim_wall, sim_cpu = med["sim"]
+    # the least-disturbed run of each case: on a shared host the minimum is the most repeatable wall time
+    best = {k: min(w for w, _ in v) for k, v in times.items()}
     rows = []
     for name, (wall, cpu) in med.items():
         row = {"name": f"closed_loop_7_1/{name}" if name.startswith("sim") else f"closed_loop_7_1/log/{name}",
                "batch": 5, "steps": steps, "chunk_steps": chunk_steps, "wall_s": wall, "cpu_s": cpu,
                "sim_wall_s": sim_wall, "sim_cpu_s": sim_cpu, "overhead_s": wall - sim_wall,
                "fraction": (wall - sim_wall) / sim_wall, "cpu_overhead_s": cpu - sim_cpu,
-               "cpu_fraction": (cpu - sim_cpu) / sim_cpu, "walls": [round(w, 3) for w, _ in times[name]],
+               "cpu_fraction": (cpu - sim_cpu) / sim_cpu, "wall_min_s": best[name], "sim_wall_min_s": best["sim"],
+               "fraction_min": (best[name] - best["sim"]) / best["sim"], "walls": [round(w, 3) for w, _ in times[name]],
                "device": str(jax.devices()[0].platform)}
         if name in stats:
             row["messages"], row["bytes"] = stats[name]
