@@ -45,11 +45,20 @@ def arm():
 
 @pytest.fixture(scope="session")
 def jitted():
+    """The compiled functions every test shares (one compile each per session): batched
+    over states, the current always an array (zero for still water), so the 100-state
+    comparisons are one call and single-state checks reuse the same executable."""
     return dict(
-        M=jax.jit(mb.mass_matrix),
-        fd=jax.jit(mb.forward_dynamics),
-        ke=jax.jit(mb.kinetic_energy),
+        M=jax.jit(jax.vmap(mb.mass_matrix, in_axes=(None, 0))),
+        fd=jax.jit(jax.vmap(mb.forward_dynamics, in_axes=(None, 0, 0, 0, None))),
+        ke=jax.jit(jax.vmap(mb.kinetic_energy, in_axes=(None, 0, 0))),
     )
+
+
+def random_states(rng, count, n=7):
+    """``count`` states stacked: q (count, 7+n), v (count, 6+n), tau (count, 6+n)."""
+    qs, vs, ts = zip(*(random_state(rng, n) for _ in range(count)))
+    return jnp.stack(qs), jnp.stack(vs), jnp.stack(ts)
 
 
 def random_state(rng, n=7):
@@ -63,3 +72,8 @@ def random_state(rng, n=7):
 @pytest.fixture(scope="session")
 def rand_state():
     return random_state
+
+
+@pytest.fixture(scope="session")
+def rand_states():
+    return random_states

@@ -20,7 +20,7 @@ def setup():
     mp, arm = robot.multibody, robot.arm
     q_arm = jnp.asarray([0.2, 0.4, -0.2, 0.9, 0.1, 0.5, 0.0])
     x0 = jnp.concatenate([jnp.zeros(3), jnp.asarray([1.0, 0, 0, 0]), q_arm, jnp.zeros(13)])
-    T0 = mb.end_effector_pose(mp, x0[:14])
+    T0 = jax.jit(mb.end_effector_pose)(mp, x0[:14])
     current = jnp.asarray([0.1, 0.05, 0.0])  # 10 cm/s: the vehicle drifts ~0.4 m in the run
 
     @jax.jit

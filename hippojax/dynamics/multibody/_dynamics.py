@@ -178,9 +178,13 @@ def _rnea(mp: MultibodyParams, q: Array, v: Array, vdot: Array, current: Array |
         E.append(Xs[i][:3, :3] @ E[-1])
     vb = _velocities(mp, Xs, v)
     ab = [to_fossen(vdot[:6])]
-    for i in range(n):
-        ai = Xs[i] @ ab[-1] + crm_apply(vb[i + 1], jnp.zeros(6, q.dtype).at[2].set(v[6 + i]))
-        ab.append(ai.at[2].add(vdot[6 + i]))
+    if n:
+        # v_i x (e_z qd_i) and the joint acceleration e_z qdd_i, for every link at once
+        Vl = jnp.stack(vb[1:])
+        e_z = jnp.zeros(6, q.dtype).at[2].set(1.0)
+        c = v[6:, None] * jax.vmap(crm_apply, in_axes=(0, None))(Vl, e_z) + vdot[6:, None] * e_z[None, :]
+        for i in range(n):
+            ab.append(Xs[i] @ ab[-1] + c[i])
     F = _body_forces(mp, jnp.stack(E), jnp.stack(vb), jnp.stack(ab), current)
     fs = [F[i] for i in range(n + 1)]
     tau_j = [None] * n

@@ -75,38 +75,49 @@ def test_jacobian_matches_jacfwd_of_fk(arm, fns, configs):
         np.testing.assert_allclose(jac(arm, q), tj(q), rtol=0, atol=_JACFWD_TOLERANCE)
 
 
-def test_pinv_dls_and_null_space(arm, fns, configs):
-    _, jac = fns
-    q = jnp.asarray(configs[3])
-    J = jac(arm, q)
+@jax.jit
+def _pinv_quantities(arm, q, v):
+    # every quantity of the identities below in one compiled call (eagerly, the
+    # hundreds of small ops each compile on their own)
+    J = hj_arm.jacobian(arm, q)
     Jp = hj_arm.pinv_right(J)
+    qd0 = hj_arm.null_space_rates(arm, q, jnp.zeros(6, q.dtype), jnp.asarray(1.0, q.dtype))
+    return dict(
+        J=J, Jp=Jp, N=hj_arm.null_space_projector(J, Jp),
+        dls_tiny=hj_arm.dls_inverse(J, jnp.asarray(1e-9, q.dtype)),
+        dls_big=hj_arm.dls_inverse(J, jnp.asarray(0.5, q.dtype)),
+        qd=hj_arm.null_space_rates(arm, q, v, jnp.asarray(1.0, q.dtype)), qd0=qd0,
+        w0=hj_arm.manipulability(arm, q), w1=hj_arm.manipulability(arm, q + 1e-3 * qd0),
+    )
+
+
+def test_pinv_dls_and_null_space(arm, configs):
+    q = jnp.asarray(configs[3])
+    v = jnp.asarray([0.1, -0.05, 0.02, 0.3, 0.0, -0.1])
+    r = _pinv_quantities(arm, q, v)
+    J, Jp, N = r["J"], r["Jp"], r["N"]
     np.testing.assert_allclose(J @ Jp, np.eye(6), atol=_IDENTITY_TOLERANCE)
-    N = hj_arm.null_space_projector(J, Jp)
     np.testing.assert_allclose(J @ N, np.zeros((6, 7)), atol=_IDENTITY_TOLERANCE)
     np.testing.assert_allclose(N @ N, N, atol=_IDENTITY_TOLERANCE)
     # DLS tends to the pseudo-inverse as k -> 0 and shrinks the rates as k grows
-    np.testing.assert_allclose(hj_arm.dls_inverse(J, jnp.asarray(1e-9)), Jp, atol=1e-6)
-    v = jnp.asarray([0.1, -0.05, 0.02, 0.3, 0.0, -0.1])
-    assert float(jnp.linalg.norm(hj_arm.dls_inverse(J, jnp.asarray(0.5)) @ v)) < float(jnp.linalg.norm(Jp @ v))
+    np.testing.assert_allclose(r["dls_tiny"], Jp, atol=1e-6)
+    assert float(jnp.linalg.norm(r["dls_big"] @ v)) < float(jnp.linalg.norm(Jp @ v))
     # null-space rates realise v_e exactly and the homogeneous part climbs w (5.9)
-    qd = hj_arm.null_space_rates(arm, q, v, jnp.asarray(1.0))
-    np.testing.assert_allclose(J @ qd, v, atol=_IDENTITY_TOLERANCE)
-    qd0 = hj_arm.null_space_rates(arm, q, jnp.zeros(6), jnp.asarray(1.0))
-    w0 = hj_arm.manipulability(arm, q)
-    assert float(hj_arm.manipulability(arm, q + 1e-3 * qd0)) > float(w0)
-    np.testing.assert_allclose(J @ qd0, np.zeros(6), atol=_IDENTITY_TOLERANCE)
+    np.testing.assert_allclose(J @ r["qd"], v, atol=_IDENTITY_TOLERANCE)
+    assert float(r["w1"]) > float(r["w0"])
+    np.testing.assert_allclose(J @ r["qd0"], np.zeros(6), atol=_IDENTITY_TOLERANCE)
 
 
 def test_manipulability_and_gradient(arm, fns):
     _, jac = fns
+    w_of = jax.jit(hj_arm.manipulability)
     q = jnp.asarray([0.3, 0.4, -0.2, 0.9, 0.1, -0.7, 0.2])
     J = jac(arm, q)
-    w = hj_arm.manipulability(arm, q)
+    w = w_of(arm, q)
     np.testing.assert_allclose(w, np.sqrt(np.linalg.det(np.asarray(J @ J.T))), rtol=1e-10)
-    g = hj_arm.manipulability_gradient(arm, q)
+    g = jax.jit(hj_arm.manipulability_gradient)(arm, q)
     e = 1e-6
-    fd = np.array([(hj_arm.manipulability(arm, q.at[k].add(e)) - hj_arm.manipulability(arm, q.at[k].add(-e)))
-                   / (2 * e) for k in range(7)])
+    fd = np.array([(w_of(arm, q.at[k].add(e)) - w_of(arm, q.at[k].add(-e))) / (2 * e) for k in range(7)])
     # central differences: O(e^2) truncation ~1e-12 plus round-off eps/e ~1e-10
     np.testing.assert_allclose(g, fd, atol=1e-8)
 
