@@ -44,7 +44,7 @@ def _kernel(*refs, steps: int):
 
 @partial(jax.jit, static_argnames=("steps", "block", "num_warps", "interpret"))
 def rollout_pallas(sv: StructuredVehicle, x0: Array, tau: Array, dt: Array | float, steps: int,
-                   block: int = 256, num_warps: int = 4, interpret: bool = False) -> Array:
+                   block: int = 128, num_warps: int = 4, interpret: bool = False) -> Array:
     """``steps`` rk4 steps of N vehicles in one kernel launch; final states only.
 
     Args:
