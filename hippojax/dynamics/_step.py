@@ -90,14 +90,28 @@ def step(
         return integrate(f, x, jnp.asarray(dt, x.dtype), method, split=6)
 
 
-@partial(jax.jit, static_argnames=("method", "current_model"))
-def _rollout(p, x0, taus, dt, current, method, current_model):
+@partial(jax.jit, static_argnames=("step_fn", "method", "current_model"))
+def _rollout(step_fn, p, x0, taus, dt, current, method, current_model):
     def body(x, tau):
-        x1 = step(p, x, tau, dt, method, current, current_model=current_model)
+        x1 = step_fn(p, x, tau, dt, method, current, current_model=current_model)
         return x1, x1
 
     _, xs = jax.lax.scan(body, x0, taus)
     return jnp.concatenate([x0[None], xs], axis=0)
+
+
+def _checked_rollout(step_fn, n_state, p, x0, taus, dt, method, current, current_model, check):
+    x0 = jnp.asarray(x0)
+    if x0.shape != (n_state,):
+        raise ValueError(f"x0 must have shape ({n_state},), got {x0.shape}")
+    taus = jnp.asarray(taus, x0.dtype)
+    if taus.ndim != 2 or taus.shape[1] != 6:
+        raise ValueError(f"taus must have shape (T, 6), got {taus.shape}")
+    dt = jnp.asarray(dt, x0.dtype)
+    xs = _rollout(step_fn, p, x0, taus, dt, current, method, current_model)
+    if check and not _is_traced(p, x0, taus, dt, current):
+        check_finite(xs)
+    return xs
 
 
 def rollout(
@@ -122,17 +136,7 @@ def rollout(
     Returns:
       (T+1, 12) states; row 0 is x0.
     """
-    x0 = jnp.asarray(x0)
-    taus = jnp.asarray(taus, x0.dtype)
-    if x0.shape != (12,):
-        raise ValueError(f"x0 must have shape (12,), got {x0.shape}")
-    if taus.ndim != 2 or taus.shape[1] != 6:
-        raise ValueError(f"taus must have shape (T, 6), got {taus.shape}")
-    dt = jnp.asarray(dt, x0.dtype)
-    xs = _rollout(p, x0, taus, dt, current, method, current_model)
-    if check and not _is_traced(p, x0, taus, dt, current):
-        check_finite(xs)
-    return xs
+    return _checked_rollout(step, 12, p, x0, taus, dt, method, current, current_model, check)
 
 
 def derivative_quat(
@@ -161,16 +165,6 @@ def step_quat(
     return jnp.concatenate([x1[:3], quat_normalize(x1[3:7]), x1[7:]])
 
 
-@partial(jax.jit, static_argnames=("method", "current_model"))
-def _rollout_quat(p, x0, taus, dt, current, method, current_model):
-    def body(x, tau):
-        x1 = step_quat(p, x, tau, dt, method, current, current_model=current_model)
-        return x1, x1
-
-    _, xs = jax.lax.scan(body, x0, taus)
-    return jnp.concatenate([x0[None], xs], axis=0)
-
-
 def rollout_quat(
     p: VehicleParams,
     x0: Array,
@@ -183,12 +177,4 @@ def rollout_quat(
     check: bool = True,
 ) -> Array:
     """Like :func:`rollout` for the 13-state quaternion form: (T+1, 13)."""
-    x0 = jnp.asarray(x0)
-    if x0.shape != (13,):
-        raise ValueError(f"x0 must have shape (13,), got {x0.shape}")
-    taus = jnp.asarray(taus, x0.dtype)
-    dt = jnp.asarray(dt, x0.dtype)
-    xs = _rollout_quat(p, x0, taus, dt, current, method, current_model)
-    if check and not _is_traced(p, x0, taus, dt, current):
-        check_finite(xs)
-    return xs
+    return _checked_rollout(step_quat, 13, p, x0, taus, dt, method, current, current_model, check)
