@@ -1,131 +1,222 @@
-"""``hippojax demo``: FeelHippo dives to 2 m, holds depth and turns 90 degrees.
+"""``hippojax demo``: the thesis's cooperative transport (§7.3), simulated, logged and summarised.
 
-SAUC-e task 1's first leg (thesis §4.2) in closed loop: the 4-DOF PID (5.26)-(5.29) with
-hydrostatic compensation, thrust allocation with saturation, first-order thruster lag and
-the rk4 Fossen model, all inside one ``lax.scan``. Prints a summary, writes the run as an
-MCAP (``runs/demo.mcap``, open it with ``hippojax view``) and a PNG of depth and heading.
+Four I-AUVs (FeelHippo made fully actuated, with the 7-DOF arm of table 5.1) grip a 0.8 m plate
+at its corners and carry it past a spherical obstacle: potentials (chapter 6) plan the object's
+and each vehicle's motion, a 6-DOF PID (5.28)-(5.29) flies each vehicle, a CLIK (§5.1.3.2) drives
+each arm, and the grippers hold the plate through the closed-chain constraints (DAE (5.15),
+Baumgarte), all in one ``lax.scan`` (:func:`hippojax.sim.transport_simulate`;
+:mod:`hippojax.swarm.transport` for every number). Prints the metrics, writes the run as an
+MCAP (``runs/demo.mcap``: vehicles, arm links and the plate as bodies; the obstacle and the
+influence spheres of Fig. 7.16 as spheres; open it with ``hippojax view``) and a PNG like
+Fig. 7.23. float64 (x64 is switched on for the demo only): in float32 the closed chain's Schur
+complement (the plate's 263 kg heave added mass beside 70 g wrist housings) loses the grasp and
+the run goes non-finite within seconds.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 from pathlib import Path
 
+VEHICLE_NAMES = [f"iauv{k + 1}" for k in range(4)]
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--duration", type=float, default=60.0, help="simulated seconds (default 60)")
-    parser.add_argument("--dt", type=float, default=0.05, help="control and integration step, s (default 0.05)")
-    parser.add_argument("--depth", type=float, default=2.0, help="target depth, m (default 2)")
-    parser.add_argument("--turn-deg", type=float, default=90.0, help="heading change, deg (default 90)")
+    parser.add_argument("--duration", type=float, default=90.0, help="simulated seconds (default 90)")
+    parser.add_argument("--dt", type=float, default=0.02, help="control and integration step, s (default 0.02)")
+    parser.add_argument("--float32", action="store_true", help="simulate in float32 (diverges: for benchmarking)")
     parser.add_argument("--out", default="runs", help="folder for demo.mcap and demo.png (default runs/)")
 
 
-def simulate(duration: float = 60.0, dt: float = 0.05, depth: float = 2.0, turn_deg: float = 90.0):
-    """Runs the closed loop; returns (t (T+1,), x (T+1, 12), thrust (T, 4), wall seconds, steps)."""
+def simulate(duration: float = 90.0, dt: float = 0.02, dtype=None, comms: str = "perfect"):
+    """Runs §7.3 once. Returns (spec, traj, metrics dict of floats, wall seconds, steps).
+
+    ``traj`` is the :class:`hippojax.sim.TransportTrajectory` of the one scenario (batch axis
+    removed); wall time excludes the compile.
+    """
     import jax
     import jax.numpy as jnp
+    import numpy as np
 
-    from hippojax import control, dynamics, vehicles
+    from hippojax import sim
+    from hippojax.swarm import scenarios as sc
 
-    p = vehicles.feelhippo()
-    dtype = p.mass.dtype
-    steps = int(round(duration / dt))
-    gains = control.PIDParams.create(
-        kp=[4.0, 4.0, 20.0, 0.0, 0.0, 2.0], ki=[0.1, 0.1, 1.0, 0.0, 0.0, 0.2], kd=[10.0, 10.0, 40.0, 0.0, 0.0, 3.0],
-        i_max=[0.5, 0.5, 0.5, 0.0, 0.0, 0.5], dt=dt, vehicle=p, dofs=control.FEELHIPPO_DOFS, dtype=dtype,
-    )
-    ctrl = control.ControllerParams.create(pid=gains, thrusters=p.thrusters)
-    eta_d = jnp.zeros(6, dtype).at[2].set(depth).at[5].set(math.radians(turn_deg))
-    h = jnp.asarray(dt, dtype)
-
-    def step(carry, _):
-        x, thrust, cs = carry
-        obs = control.PIDObs(eta=x[:6], nu=x[6:], eta_d=eta_d, eta_d_dot=jnp.zeros(6, dtype))
-        cmd, cs = control.controller(ctrl, obs, cs)
-        thrust = dynamics.thrusters.lag_step(p.thrusters, thrust, cmd, h)
-        x = dynamics.step(p, x, dynamics.thrusters.wrench(p.thrusters, thrust), h, "rk4")
-        return (x, thrust, cs), (x, thrust)
-
-    @jax.jit
-    def run(x0):
-        carry0 = (x0, jnp.zeros(p.thrusters.count, dtype), control.pid_init(dtype))
-        _, (xs, thrusts) = jax.lax.scan(step, carry0, None, length=steps)
-        return jnp.concatenate([x0[None], xs]), thrusts
-
-    x0 = jnp.zeros(12, dtype)
-    jax.block_until_ready(run(x0))  # compile
+    dtype = dtype or jnp.float64
+    spec = sc.transport_7_3(duration=duration, dt=dt, dtype=dtype, comms=comms)
+    w = spec.world
+    s0 = sim.stack([sim.transport_init(w, spec.qs0, spec.key)])
+    jax.block_until_ready(sim.transport_simulate(w, s0, spec.steps, check=False))  # compile
     t0 = time.perf_counter()
-    xs, thrusts = jax.block_until_ready(run(x0))
+    _, traj = sim.transport_simulate(w, s0, spec.steps)
+    jax.block_until_ready(traj.x)
     wall = time.perf_counter() - t0
-    dynamics.check_finite(xs, "demo rollout")
-    t = jnp.arange(steps + 1, dtype=dtype) * dt
-    return t, xs, thrusts, wall, steps
+    traj = jax.tree.map(lambda a: a[0], traj)
+    m = metrics(spec, traj)
+    return spec, traj, {k: float(v) for k, v in m.items() if np.ndim(v) == 0}, wall, spec.steps
 
 
-def run(args: argparse.Namespace) -> int:
+def metrics(spec, traj):
+    """:func:`hippojax.swarm.transport.transport_summary` of one unbatched trajectory."""
+    from hippojax import sim
+    from hippojax.swarm import transport as tr
+
+    w = spec.world
+    robot = w.chain.robot
+    qs, _, q_obj, _ = sim.split_chain_state(traj.x, 4, robot.nq, robot.nv)
+    return tr.transport_summary(w.params, w.mission, traj.t, q_obj, qs[..., :3], traj.x_ee, traj.psi, traj.tau, w.dt)
+
+
+def record(spec, traj, m: dict, every: int = 10):
+    """A RunRecord of one §7.3 trajectory, thinned to every ``every``-th step."""
+    import jax
+    import jax.numpy as jnp
     import numpy as np
 
-    t, xs, thrusts, wall, steps = simulate(args.duration, args.dt, args.depth, args.turn_deg)
-    xs, thrusts, t = np.asarray(xs), np.asarray(thrusts), np.asarray(t)
-    depth_err = float(xs[-1, 2] - args.depth)
-    heading_err = math.degrees(math.atan2(math.sin(xs[-1, 5] - math.radians(args.turn_deg)),
-                                          math.cos(xs[-1, 5] - math.radians(args.turn_deg))))
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    mcap_path = _write_mcap(out / "demo.mcap", t, xs, thrusts, args)
-    png_path = _plot(out / "demo.png", t, xs, args)
-    print("hippojax demo: FeelHippo dives, holds depth and turns (SAUC-e task 1, first leg)")
-    print(f"  simulated        {args.duration:.1f} s in {steps} rk4 steps of {args.dt} s")
-    print(f"  final depth      {xs[-1, 2]:.4f} m (target {args.depth} m, error {depth_err:+.2e} m)")
-    print(f"  final heading    {math.degrees(xs[-1, 5]):.3f} deg (target {args.turn_deg} deg, "
-          f"error {heading_err:+.2e} deg)")
-    print(f"  max |thrust|     {np.abs(thrusts).max():.2f} N (limit {6.0} N)")
-    print(f"  wall time        {wall * 1e3:.2f} ms (compile excluded), {steps / wall:,.0f} steps/s")
-    print(f"  run              {mcap_path}  (hippojax view {mcap_path})")
-    print(f"  plot             {png_path}")
-    return 0
+    from hippojax import control, dynamics, sim
+    from hippojax.dynamics import multibody as mb
+    from hippojax.log import Body, RunRecord, Sphere
 
-
-def _write_mcap(path: Path, t, xs, thrusts, args) -> Path:
-    import numpy as np
-
-    from hippojax.log import RunRecord, write_run
-
-    rec = RunRecord(
-        t_ns=np.round(t * 1e9).astype(np.int64), vehicle_names=["feelhippo"], eta=xs[:, None, :6], nu=xs[:, None, 6:],
-        series={"control/thrust": np.concatenate([np.zeros((1, thrusts.shape[1])), thrusts])},
-        series_columns={"control/thrust": ["rear_stbd", "rear_port", "lat_stbd", "lat_port"]},
-        metadata={"scenario": "demo: dive to depth, hold, turn", "vehicle": "feelhippo"},
-        config={"duration_s": args.duration, "dt_s": args.dt, "depth_m": args.depth, "turn_deg": args.turn_deg},
+    w = spec.world
+    robot, arm = w.chain.robot, spec.iauv.arm
+    x = jnp.asarray(traj.x[::every], jnp.float64)
+    t = np.asarray(traj.t[::every], np.float64)
+    qs, vs, q_obj, _ = sim.split_chain_state(x, 4, robot.nq, robot.nv)
+    euler = jax.vmap(jax.vmap(dynamics.euler_from_quat))(qs[..., 3:7])
+    eta = np.concatenate([np.asarray(qs[..., :3]), np.asarray(euler)], axis=-1)
+    poses = np.asarray(jax.vmap(jax.vmap(lambda q: mb.body_poses(robot.astype(jnp.float64), q)))(qs))  # (T, K, 8, 4, 4)
+    bodies = []
+    radius, length, centre = (np.asarray(a, np.float64) for a in (arm.link_radius, arm.link_length, arm.link_center))
+    for k in range(4):
+        for i in range(arm.n):
+            T = poses[:, k, i + 1]
+            pos = T[:, :3, 3] + T[:, :3, 2] * centre[i]
+            quat = np.asarray(jax.vmap(control.quat_from_rotation)(jnp.asarray(T[:, :3, :3])))
+            bodies.append(Body(f"{VEHICLE_NAMES[k]}/link{i + 1}", pos, quat, parent_vehicle=k, shape="cylinder",
+                               size=(float(radius[i]), float(length[i]))))
+    size = tuple(float(2 * h) for h in np.asarray(w.mission.object_half))
+    bodies.append(Body("object", np.asarray(q_obj[:, :3]), np.asarray(q_obj[:, 3:7]), shape="box", size=size))
+    mis, sw = w.mission, w.params.swarm
+    spheres = []
+    for j, (c, r) in enumerate(zip(np.asarray(mis.obstacles, np.float64), np.asarray(mis.obstacle_radius, np.float64))):
+        spheres.append(Sphere(f"obstacle{j}", c, float(r), kind="obstacle"))
+        spheres.append(Sphere(f"obstacle{j}/influence", c, float(r + sw.d_O), kind="obstacle_influence"))
+    G = np.asarray(mis.G0, np.float64)[None] + np.asarray(mis.G_vel, np.float64)[None] * t[:, None]
+    spheres.append(Sphere("goal G_d(t)", G, 0.05, kind="swarm"))
+    x_ee = np.asarray(traj.x_ee[::every], np.float64)
+    for k in range(4):  # Fig. 7.16: red, the vehicle-object potential; green, the vehicle-vehicle one
+        spheres.append(Sphere(f"{VEHICLE_NAMES[k]}/workspace R_max", x_ee[:, k], float(sw.R_max),
+                              kind="object_influence"))
+        spheres.append(Sphere(f"{VEHICLE_NAMES[k]}/collision d_c", np.asarray(qs[:, k, :3]), float(sw.d_c) / 2,
+                              kind="vehicle_influence"))
+    tau = np.asarray(traj.tau, np.float64)
+    tau = np.concatenate([tau[:1], tau])[::every]
+    psi = np.asarray(traj.psi[::every], np.float64)
+    return RunRecord(
+        t_ns=np.round(t * 1e9).astype(np.int64), vehicle_names=list(VEHICLE_NAMES), eta=eta, nu=np.asarray(vs[..., :6]),
+        bodies=bodies, spheres=spheres,
+        series={"control/tau": tau.reshape(len(t), -1), "chain/drift": np.linalg.norm(psi[..., :3], axis=-1),
+                "object/plan": np.asarray(np.concatenate([traj.p_obj_d[:1], traj.p_obj_d])[::every], np.float64)},
+        series_columns={"control/tau": [f"{VEHICLE_NAMES[k]}/{c}" for k in range(4) for c in
+                                        ["X", "Y", "Z", "K", "M", "N"] + [f"q{i + 1}" for i in range(arm.n)]],
+                        "chain/drift": list(VEHICLE_NAMES), "object/plan": ["x", "y", "z"]},
+        metadata={"scenario": spec.name, "vehicle": "iauv", "thesis": "§7.3"},
+        config={"dt_s": float(w.dt), "steps": int(spec.steps), **m},
     )
-    return write_run(path, rec)
 
 
-def _plot(path: Path, t, xs, args) -> Path:
+def plot_xy(path: Path, spec, traj, title: str = "§7.3 cooperative transport: XY plane (like Fig. 7.23)") -> Path:
+    """XY view: vehicles' and object's paths, the obstacle, the object at the start (blue), at the
+    obstacle's largest effect (black: the nearest approach) and at the end (red), and the object's
+    error over time."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import numpy as np
 
-    fig, (a, b) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
-    a.plot(t, xs[:, 2], label="depth z")
-    a.axhline(args.depth, color="k", ls="--", lw=0.8, label="target")
-    a.invert_yaxis()
-    a.set_ylabel("depth [m] (NED z, down)")
-    a.legend()
-    b.plot(t, [math.degrees(v) for v in xs[:, 5]], label="heading psi")
-    b.axhline(args.turn_deg, color="k", ls="--", lw=0.8, label="target")
-    b.set_ylabel("heading [deg]")
-    b.set_xlabel("time [s]")
-    b.legend()
-    fig.suptitle("FeelHippo: dive to depth, hold, turn (PID 5.28-5.29)")
+    from hippojax import sim
+    from hippojax.dynamics import rotation_matrix_from_quat
+
+    w = spec.world
+    robot = w.chain.robot
+    x = np.asarray(traj.x, np.float64)
+    t = np.asarray(traj.t, np.float64)
+    qs, _, q_obj, _ = sim.split_chain_state(x, 4, robot.nq, robot.nv)
+    mis = w.mission
+    c, r = np.asarray(mis.obstacles[0], np.float64), float(mis.obstacle_radius[0])
+    d_obs = np.linalg.norm(q_obj[:, :3] - c[None], axis=1)
+    k_near = int(np.argmin(d_obs))
+    half = np.asarray(mis.object_half, np.float64)
+    fig, (ax, bx) = plt.subplots(2, 1, figsize=(11, 8), gridspec_kw=dict(height_ratios=[2.2, 1]))
+    G = np.asarray(mis.G0)[None] + np.asarray(mis.G_vel)[None] * t[:, None]
+    ax.plot(G[:, 0], G[:, 1], "r--", lw=1, label="goal G_d(t)")
+    ax.add_patch(plt.Circle((c[0], c[1]), r, color="0.4", alpha=0.6, label="obstacle"))
+    ax.add_patch(plt.Circle((c[0], c[1]), r + float(w.params.swarm.d_O), color="0.4", fill=False, ls=":"))
+    for k in range(4):
+        ax.plot(qs[:, k, 0], qs[:, k, 1], lw=0.8, label=VEHICLE_NAMES[k])
+    ax.plot(q_obj[:, 0], q_obj[:, 1], "k", lw=1.5, label="object centre")
+    corners = np.array([[1, 1], [1, -1], [-1, -1], [-1, 1], [1, 1]]) * half[:2]
+    for idx, colour, label in ((0, "b", "start"), (k_near, "k", "nearest the obstacle"), (-1, "r", "end")):
+        R = np.asarray(rotation_matrix_from_quat(q_obj[idx, 3:7]))
+        pts = q_obj[idx, None, :2] + corners @ R[:2, :2].T
+        ax.fill(pts[:, 0], pts[:, 1], color=colour, alpha=0.35, label=f"object, {label} (t = {t[idx]:.0f} s)")
+        for k in range(4):
+            ax.plot(qs[idx, k, 0], qs[idx, k, 1], "o", color=colour, ms=5)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (north) [m]")
+    ax.set_ylabel("y (east) [m]")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=3, loc="lower left")
+    err = np.linalg.norm(q_obj[:, :3] - G, axis=1)
+    bx.plot(t, err, "k", lw=1, label="object position error to G_d(t) [m]")
+    bx.plot(t, np.linalg.norm(np.asarray(traj.psi, np.float64)[..., :3], axis=-1).max(axis=1) * 100, "m", lw=1,
+            label="max grasp drift [cm]")
+    bx.set_xlabel("t [s]")
+    bx.grid(alpha=0.3)
+    bx.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def run(args: argparse.Namespace) -> int:
+    import jax
+    import jax.numpy as jnp
+
+    from hippojax.log import write_run
+
+    jax.config.update("jax_enable_x64", True)
+    dtype = jnp.float32 if args.float32 else jnp.float64
+    t0 = time.perf_counter()
+    spec, traj, m, wall, steps = simulate(args.duration, args.dt, dtype)
+    total = time.perf_counter() - t0
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    every = max(1, int(round(0.1 / args.dt)))  # 10 Hz for the viewer
+    mcap_path = write_run(out / "demo.mcap", record(spec, traj, m, every))
+    png_path = plot_xy(out / "demo.png", spec, traj)
+    sw = spec.world.params.swarm
+    print("hippojax demo: §7.3 cooperative transport, four I-AUVs carry a plate past a spherical obstacle")
+    print(f"  simulated            {args.duration:.1f} s in {steps} steps of {args.dt} s "
+          f"({'float32' if args.float32 else 'float64'}, semi-implicit Euler)")
+    print(f"  object error         final {m['final_object_error']:.3f} m, max {m['max_object_error']:.3f} m "
+          f"(to the moving goal); attitude final {m['final_object_attitude_error']:.4f} rad")
+    print(f"  obstacle clearance   object {m['min_object_clearance']:.3f} m, vehicles "
+          f"{m['min_vehicle_clearance']:.3f} m (surface to surface / centre)")
+    print(f"  end-effector dist.   [{m['min_ee_distance']:.3f}, {m['max_ee_distance']:.3f}] m "
+          f"within [R_min, R_max] = [{float(sw.R_min)}, {float(sw.R_max)}] m")
+    print(f"  constraint drift     {m['max_drift_position'] * 1e3:.3f} mm, {m['max_drift_rotation'] * 1e3:.3f} mrad")
+    print(f"  control effort       {m['control_effort']:.1f} N^2 s")
+    print(f"  settling time        {m['settling_time']:.1f} s (object within 5 cm of the goal)")
+    print(f"  wall time            {wall:.2f} s (compile excluded; {total:.1f} s in all), "
+          f"{4 * steps / wall:,.0f} I-AUV-steps/s")
+    print(f"  run                  {mcap_path}  (hippojax view {mcap_path})")
+    print(f"  plot                 {png_path}")
+    return 0
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""Thesis chapter 7, §7.1 and §7.2: the swarm simulations, their figures and a metrics table.
+"""Thesis chapter 7, §7.1-§7.3: the swarm simulations, their figures and a metrics table.
 
 Runs (FeelHippo-like vehicles, potentials + comms + 4-DOF PID + allocation + RK4 dynamics):
   * §7.1 swarm control and §7.2 obstacle avoidance, each under the comms settings of
@@ -9,8 +9,15 @@ Runs (FeelHippo-like vehicles, potentials + comms + 4-DOF PID + allocation + RK4
 Writes under runs/thesis_ch7/: PNG figures (initial/final configurations like Figs. 7.1/7.7/
 7.8/7.14, XY views like 7.15, each vehicle's eta over time like 7.2-7.6 / 7.9-7.13),
 metrics.md / metrics.json, and one MCAP per perfect-comms run (hippojax.log.write_run).
+  * §7.3 cooperative transport (four I-AUVs with arms carry a plate past an obstacle; closed
+    chain, 6-DOF PID, CLIK), 100 s at dt = 0.01 s in float64, under the four comms settings
+    (perfect, 1 s delay, 20 % dropout, 0.5 m range noise: they reach the vehicle-collision
+    potential; the object's position comes from each vehicle's own gripper), batched: the
+    initial configuration with the influence spheres (Figs. 7.16/7.17), the XY view with the object
+    at three instants (Figs. 7.22/7.23), each vehicle's eta (Figs. 7.18-7.21), its metrics table
+    metrics_7_3.md and transport_7_3.mcap.
 
-    python studies/thesis_ch7.py [--out runs/thesis_ch7]
+    python studies/thesis_ch7.py [--out runs/thesis_ch7] [--sections 7.1,7.2,7.3]
 """
 
 from __future__ import annotations
@@ -185,12 +192,138 @@ def _fmt(v, unit=""):
     return f"{v:.3f}" if abs(v) < 100 else f"{v:.0f}"
 
 
+TRANSPORT_COMMS = ["perfect", "delay 1 s", "dropout 20 %", "range noise 0.5 m"]
+
+
+def fig_7_3_initial(path, spec, traj):
+    """Initial configuration (like Figs. 7.16/7.17): vehicles, grippers, plate, the vehicle-object
+    (red, R_max around each gripper) and vehicle-vehicle (green, d_c / 2 around each vehicle)
+    influence circles, the goal's path (red line) and the obstacle."""
+    from hippojax._demo import VEHICLE_NAMES
+    from hippojax.dynamics import euler_from_quat
+
+    w = spec.world
+    x = np.asarray(traj.x)
+    qs, _, q_obj, _ = sim.split_chain_state(x[0], 4, w.chain.robot.nq, w.chain.robot.nv)
+    ee = np.asarray(traj.x_ee[0])
+    sw, mis = w.params.swarm, w.mission
+    fig, axes = plt.subplots(1, 2, figsize=(13, 5.5))
+    for ax, zoom in ((axes[0], False), (axes[1], True)):
+        half = np.asarray(mis.object_half)
+        ax.add_patch(plt.Rectangle((q_obj[0] - half[0], q_obj[1] - half[1]), 2 * half[0], 2 * half[1], color="b",
+                                   alpha=0.3, label="object"))
+        for k in range(4):
+            psi = float(np.asarray(euler_from_quat(qs[k, 3:7]))[2])
+            ax.plot(qs[k, 0], qs[k, 1], "ko", ms=6)
+            ax.plot([qs[k, 0], qs[k, 0] + 0.175 * np.cos(psi)], [qs[k, 1], qs[k, 1] + 0.175 * np.sin(psi)], "k-", lw=3)
+            ax.plot([qs[k, 0], ee[k, 0]], [qs[k, 1], ee[k, 1]], "c-", lw=1)
+            ax.plot(ee[k, 0], ee[k, 1], "c^", ms=6)
+            ax.add_patch(plt.Circle((ee[k, 0], ee[k, 1]), float(sw.R_max), color="r", fill=False, lw=0.8,
+                                    label="vehicle-object (R_max)" if k == 0 else None))
+            ax.add_patch(plt.Circle((qs[k, 0], qs[k, 1]), float(sw.d_c) / 2, color="g", fill=False, lw=0.8,
+                                    label="vehicle-vehicle (d_c / 2)" if k == 0 else None))
+            ax.annotate(VEHICLE_NAMES[k], (qs[k, 0] + 0.05, qs[k, 1] + 0.05), fontsize=7)
+        if not zoom:
+            t_end = float(traj.t[-1])
+            G = np.asarray(mis.G0)[None] + np.asarray(mis.G_vel)[None] * np.array([[0.0], [t_end]])
+            ax.plot(G[:, 0], G[:, 1], "r-", lw=1, label="goal path G_d(t)")
+            c, r = np.asarray(mis.obstacles[0]), float(mis.obstacle_radius[0])
+            ax.add_patch(plt.Circle((c[0], c[1]), r, color="0.4", alpha=0.6, label="obstacle"))
+        else:
+            ax.set_xlim(-1.5, 1.5)
+            ax.set_ylim(-1.5, 1.5)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (north) [m]")
+        ax.set_ylabel("y (east) [m]")
+        ax.grid(alpha=0.3)
+        ax.set_title("§7.3 initial configuration" + (" (zoom, like Fig. 7.17)" if zoom else " (like Fig. 7.16)"))
+        ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def fig_7_3_eta(path, spec, traj):
+    """Each I-AUV's eta over time (like Figs. 7.18-7.21)."""
+    import jax.numpy as jnp
+
+    from hippojax.dynamics import euler_from_quat
+
+    w = spec.world
+    every = 10
+    x = np.asarray(traj.x)[::every]
+    t = np.asarray(traj.t)[::every]
+    qs, _, _, _ = sim.split_chain_state(x, 4, w.chain.robot.nq, w.chain.robot.nv)
+    ang = np.asarray(jax.vmap(jax.vmap(euler_from_quat))(jnp.asarray(qs[..., 3:7])))
+    fig, axes = plt.subplots(4, 2, figsize=(12, 11), sharex=True)
+    for j in range(4):
+        for k in range(3):
+            axes[j, 0].plot(t, qs[:, j, k], label=ETA_LABELS[k])
+            axes[j, 1].plot(t, ang[:, j, k], label=ETA_LABELS[3 + k])
+        axes[j, 0].set_ylabel(f"I-AUV {j + 1}\nposition [m]")
+        axes[j, 1].set_ylabel("angle [rad]")
+        for a in axes[j]:
+            a.grid(alpha=0.3)
+            a.legend(fontsize=7, loc="right")
+    axes[-1, 0].set_xlabel("t [s]")
+    axes[-1, 1].set_xlabel("t [s]")
+    fig.suptitle("§7.3: eta of each I-AUV (perfect comms)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def run_7_3(out: Path) -> str:
+    """§7.3 under the four comms settings, batched; figures, MCAP, metrics table (markdown)."""
+    from hippojax import _demo
+    from hippojax.log import write_run
+
+    specs = [sc.transport_7_3(comms=name, seed=i) for i, name in enumerate(TRANSPORT_COMMS)]
+    worlds = sim.stack([s.world for s in specs])
+    s0 = sim.stack([sim.transport_init(s.world, s.qs0, s.key) for s in specs])
+    with tqdm(total=1, desc="§7.3 x 4 comms settings (compile + 100 s each)") as bar:
+        _, traj = sim.transport_simulate(worlds, s0, specs[0].steps, batched_world=True)
+        jax.block_until_ready(traj.x)
+        bar.update(1)
+    head = ("| case | comms | final object error [m] | max object error [m] | object clearance [m] "
+            "| vehicle clearance [m] | EE distance [m] (R_min-R_max) | drift [mm / mrad] | control effort "
+            "| settling time (5 cm) [s] |")
+    lines = [head, "|" + "---|" * 10]
+    results = {}
+    for i, name in enumerate(TRANSPORT_COMMS):
+        tr_i = jax.tree.map(lambda a, i=i: a[i], traj)
+        m = {k: np.asarray(v) for k, v in _demo.metrics(specs[i], tr_i).items()}
+        sw = specs[i].world.params.swarm
+        lines.append(
+            f"| §7.3 | {name} | {_fmt(m['final_object_error'])} | {_fmt(m['max_object_error'])} | "
+            f"{_fmt(m['min_object_clearance'])} | {_fmt(m['min_vehicle_clearance'])} | "
+            f"{m['min_ee_distance']:.3f}-{m['max_ee_distance']:.3f} ({float(sw.R_min)}-{float(sw.R_max)}) | "
+            f"{m['max_drift_position'] * 1e3:.2f} / {m['max_drift_rotation'] * 1e3:.2f} | "
+            f"{_fmt(m['control_effort'])} | {_fmt(m['settling_time'], 's')} |")
+        results[f"7.3 / {name}"] = {k: float(v) for k, v in m.items() if np.ndim(v) == 0}
+        if i == 0:
+            fig_7_3_initial(out / "fig_7_3_initial.png", specs[0], tr_i)
+            _demo.plot_xy(out / "fig_7_3_xy.png", specs[0], tr_i)
+            fig_7_3_eta(out / "fig_7_3_eta.png", specs[0], tr_i)
+            write_run(out / "transport_7_3.mcap", _demo.record(specs[0], tr_i, results[f"7.3 / {name}"], every=10))
+    md = "\n".join(lines)
+    (out / "metrics_7_3.md").write_text(md + "\n")
+    (out / "metrics_7_3.json").write_text(json.dumps(results, indent=1))
+    return md
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="runs/thesis_ch7")
+    ap.add_argument("--sections", default="7.1,7.2,7.3", help="comma-separated subset of 7.1,7.2,7.3")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    sections = {s.strip() for s in args.sections.split(",")}
+    if "7.3" in sections:
+        print(run_7_3(out))
+        if not sections & {"7.1", "7.2"}:
+            return
     settings = list(sc.COMMS_SETTINGS)
     table, err_rows, results = [], [], {}
     jobs = [("7.1", sc.swarm_7_1, settings), ("7.2", sc.swarm_7_2, settings)]

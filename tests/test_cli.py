@@ -1,14 +1,12 @@
-"""The command line: help, the demo's closed loop, and the bench table."""
+"""The command line: help, the §7.3 demo, and the bench table."""
 
 import json
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 
 from hippojax import cli
-from hippojax._demo import simulate
 
 
 def test_help_lists_commands():
@@ -17,23 +15,21 @@ def test_help_lists_commands():
         assert name in out.stdout
 
 
-def test_demo_reaches_depth_and_heading():
-    t, xs, thrusts, wall, steps = simulate(duration=40.0, dt=0.05)
-    xs = np.asarray(xs)
-    assert steps == 800 and xs.shape == (801, 12)
-    assert abs(xs[-1, 2] - 2.0) < 0.02  # depth within 2 cm after 40 s
-    assert abs(np.degrees(xs[-1, 5]) - 90.0) < 1.0
-    assert np.abs(np.asarray(thrusts)).max() <= 6.0 + 1e-9  # thrusters saturate, never exceed
-
-
 def test_demo_command_writes_run(tmp_path, capsys):
-    assert cli.main(["demo", "--duration", "5", "--out", str(tmp_path)]) == 0
+    # 4 s of §7.3 (the physics is tested in tests/swarm/test_transport.py): the command runs,
+    # prints the metrics and writes the vehicles, arm links, object and spheres
+    assert cli.main(["demo", "--duration", "4", "--dt", "0.02", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert "final depth" in out and "steps/s" in out
+    for key in ("object error", "obstacle clearance", "end-effector dist.", "constraint drift", "I-AUV-steps/s"):
+        assert key in out
     from hippojax.log import read_run
 
     rec = read_run(tmp_path / "demo.mcap")
-    assert rec.eta.shape == (101, 1, 6)
+    assert rec.eta.shape == (41, 4, 6)
+    names = {b.name for b in rec.bodies}
+    assert "object" in names and "iauv1/link7" in names and len(names) == 4 * 7 + 1
+    kinds = {s.kind for s in rec.spheres}
+    assert {"obstacle", "object_influence", "vehicle_influence"} <= kinds
     assert (tmp_path / "demo.png").stat().st_size > 10_000
 
 

@@ -37,7 +37,7 @@ from .potentials import SwarmParams
 
 __all__ = ["SCATTERED_7_1", "LINE_SYMMETRIC", "feelhippo_like", "feelhippo_controller", "mission_7_1",
            "mission_7_2", "COMMS_SETTINGS", "comms_setting", "ScenarioSpec", "swarm_7_1", "swarm_7_2",
-           "local_minimum"]
+           "local_minimum", "TransportSpec", "transport_7_3"]
 
 # Initial NED poses [x y z phi theta psi] (m, rad) of the five vehicles (our choice, module doc).
 SCATTERED_7_1 = np.array(
@@ -170,3 +170,39 @@ def local_minimum(*, duration: float = 120.0, dt: float = 0.05, comms: str = "pe
     """§6.1's known drawback: the symmetric line start of :data:`LINE_SYMMETRIC` under §7.1."""
     return _build("local minimum (line start)", mission_7_1(dtype), LINE_SYMMETRIC, duration, dt, comms, seed, dtype,
                   swarm)
+
+
+class TransportSpec:
+    """A §7.3 scenario: ``world`` (hippojax.sim.TransportWorld), ``qs0`` (K, 7+n) initial I-AUV
+    coordinates, ``key``, ``steps``, name, and ``iauv`` (the hippojax.vehicles.IAUV)."""
+
+    def __init__(self, name: str, world: Any, qs0: Any, key: Any, steps: int, iauv: Any):
+        self.name, self.world, self.qs0, self.key, self.steps, self.iauv = name, world, qs0, key, steps, iauv
+
+
+def transport_7_3(*, duration: float = 100.0, dt: float = 0.01, comms: str = "perfect", seed: int = 0,
+                  dtype: Any = None, params: Any = None, method: str = "semi_implicit_euler",
+                  current: Any = (0.0, 0.0, 0.0), obstacle: Any = (4.0, 0.9, 5.0)) -> TransportSpec:
+    """§7.3: four I-AUVs at the corners of a plate carry it past a spherical obstacle
+    (:mod:`hippojax.swarm.transport` for every number). Baumgarte gains alpha = beta = 10 1/s
+    (assumed: the closed-chain tests' values; beta dt = 0.1 at dt = 0.01 s)."""
+    from hippojax import vehicles
+    from hippojax.dynamics.multibody import closed
+    from hippojax.sim import TransportWorld
+
+    from . import transport as tr
+
+    dtype = dtype or jnp.result_type(float)
+    robot = vehicles.iauv(dtype)
+    mission, qs0 = tr.mission_7_3(robot.multibody, robot.arm, obstacle=obstacle, dtype=dtype)
+    chain = closed.ClosedChain(robot=robot.multibody, obj=tr.object_plate(dtype), R_g=mission.R_g, p_g=mission.p_g,
+                               alpha=jnp.asarray(10.0, dtype), beta=jnp.asarray(10.0, dtype))
+    world = TransportWorld(
+        chain=chain, pid=tr.iauv_pid(robot.vehicle, dt, dtype), wrench_max=robot.wrench_max,
+        clik=ctl.ClikParams.create(robot.multibody, robot.arm, dt=dt, dtype=dtype),
+        params=params if params is not None else tr.transport_params(dtype),
+        mission=mission, comms=comms_setting(comms, dt, dtype), current=jnp.asarray(current, dtype),
+        dt=jnp.asarray(dt, dtype), method=method,
+    )
+    return TransportSpec("7.3 cooperative transport", world, qs0, jax.random.key(seed), int(round(duration / dt)),
+                         robot)
