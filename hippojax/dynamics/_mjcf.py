@@ -61,8 +61,21 @@ def _inertial(mass: Any, com: Any, inertia: Any) -> str:
     return f'<inertial pos="{_f(com)}" mass="{_f(mass)}" fullinertia="{_f(full)}"/>'
 
 
-def _arm_bodies(arm: ArmParams, T_parent_0: np.ndarray, prefix: str, limits: bool) -> str:
-    """Nested link bodies of one arm; frame <0> at ``T_parent_0`` in the parent body."""
+def _from_spatial(I6: Any) -> tuple[float, np.ndarray, np.ndarray]:
+    """(mass, com, inertia about the com) of a rigid-form spatial inertia about the body
+    origin, angular first: [[I_c + m S(c) S(c)^T, m S(c)], [m S(c)^T, m I]]."""
+    I6 = np.asarray(I6, np.float64)
+    m = float(np.trace(I6[3:, 3:]) / 3.0)
+    C = I6[:3, 3:] / m
+    com = np.array([C[2, 1], C[0, 2], C[1, 0]])
+    return m, com, I6[:3, :3] - m * C @ C.T
+
+
+def _arm_bodies(arm: ArmParams, T_parent_0: np.ndarray, prefix: str, limits: bool,
+                inertias: Any = None) -> str:
+    """Nested link bodies of one arm; frame <0> at ``T_parent_0`` in the parent body.
+    ``inertias``: (n, 6, 6) spatial inertias (angular first, link origin) to write instead
+    of the links' rigid ones (the MJX backend folds part of the added mass in)."""
     X, X_ee = (np.asarray(x, dtype=np.float64) for x in link_tree(arm))
     com, inertia = (np.asarray(x, dtype=np.float64) for x in arm.link_inertia())
     mass = np.asarray(arm.link_mass, np.float64)
@@ -75,10 +88,11 @@ def _arm_bodies(arm: ArmParams, T_parent_0: np.ndarray, prefix: str, limits: boo
         rng = f' limited="true" range="{_f([qmin[i], qmax[i]])}"' if limits else ' limited="false"'
         geom_from = [0.0, 0.0, com[i, 2] - L[i] / 2]
         geom_to = [0.0, 0.0, com[i, 2] + L[i] / 2]
+        body_inertia = (mass[i], com[i], inertia[i]) if inertias is None else _from_spatial(inertias[i])
         opens.append(
             f'<body name="{prefix}link{i + 1}" {_pose(T)}>'
             f'<joint name="{prefix}q{i + 1}" type="hinge" axis="0 0 1" pos="0 0 0"{rng}/>'
-            f"{_inertial(mass[i], com[i], inertia[i])}"
+            f"{_inertial(*body_inertia)}"
             f'<geom type="cylinder" fromto="{_f(geom_from + geom_to)}" size="{_f(r[i])}"'
             ' contype="0" conaffinity="0" mass="0"/>'
         )
@@ -87,10 +101,10 @@ def _arm_bodies(arm: ArmParams, T_parent_0: np.ndarray, prefix: str, limits: boo
     return "".join(opens) + site + "".join(reversed(closes))
 
 
-def _header(name: str, g: float, timestep: float) -> str:
+def _header(name: str, g: float, timestep: float, integrator: str = "RK4") -> str:
     return (
         f'<mujoco model="{name}"><compiler angle="radian" inertiafromgeom="false" autolimits="false"/>'
-        f'<option gravity="0 0 {g!r}" timestep="{timestep!r}" integrator="RK4">'
+        f'<option gravity="0 0 {g!r}" timestep="{timestep!r}" integrator="{integrator}">'
         '<flag contact="disable"/></option>'
     )
 
@@ -110,17 +124,19 @@ def _base_T(arm: ArmParams) -> np.ndarray:
     return T
 
 
-def _vehicle_body(vehicle: Any, arm: ArmParams, prefix: str, pose: str, limits: bool, hull: Sequence[float]) -> str:
-    m = np.asarray(vehicle.mass, np.float64)
-    r_g = np.asarray(vehicle.r_g, np.float64)
-    I_g = np.asarray(vehicle.inertia, np.float64)
+def _vehicle_body(vehicle: Any, arm: ArmParams, prefix: str, pose: str, limits: bool, hull: Sequence[float],
+                  inertias: Any = None) -> str:
+    if inertias is None:
+        m, r_g, I_g = (np.asarray(x, np.float64) for x in (vehicle.mass, vehicle.r_g, vehicle.inertia))
+    else:
+        m, r_g, I_g = _from_spatial(inertias[0])
     length, radius = hull
     return (
         f'<body name="{prefix}vehicle" {pose}><freejoint name="{prefix}base"/>'
         f"{_inertial(m, r_g, I_g)}"
         f'<geom type="cylinder" fromto="{_f([-length / 2, 0, 0, length / 2, 0, 0])}" size="{_f(radius)}"'
         ' contype="0" conaffinity="0" mass="0"/>'
-        f"{_arm_bodies(arm, _base_T(arm), prefix, limits)}</body>"
+        f"{_arm_bodies(arm, _base_T(arm), prefix, limits, None if inertias is None else inertias[1:])}</body>"
     )
 
 
@@ -132,6 +148,8 @@ def iauv_mjcf(
     timestep: float = 1e-3,
     limits: bool = False,
     hull: Sequence[float] = (0.35, 0.105),
+    body_inertias: Any = None,
+    integrator: str = "RK4",
 ) -> str:
     """The I-AUV: a free-joint vehicle body (rigid part of ``vehicle``) carrying ``arm``.
 
@@ -140,12 +158,15 @@ def iauv_mjcf(
       arm: ``ArmParams``; frame <0> at (b_p_0, b_R_0) in the vehicle body.
       g: gravity in +z (NED down), m/s^2; default the vehicle's W/m; 0 to switch it off.
       hull: (length, radius) of the visual hull cylinder, m.
+      body_inertias: (1+n, 6, 6) spatial inertias (angular first, about each body origin,
+        rigid-body form) to write instead of the rigid ones, or None.
+      integrator: MuJoCo's option (RK4, Euler, implicitfast).
 
     qpos = [n_p_b (3), n_q_b wxyz (4), q (7)]; qvel = [n_v (3, world frame), b_omega (3), q_dot (7)].
     """
     gz = float(np.asarray(vehicle.weight) / np.asarray(vehicle.mass)) if g is None else float(g)
-    body = _vehicle_body(vehicle, arm, "", 'pos="0 0 0"', limits, hull)
-    return _header("iauv", gz, timestep) + f"<worldbody>{body}</worldbody></mujoco>"
+    body = _vehicle_body(vehicle, arm, "", 'pos="0 0 0"', limits, hull, body_inertias)
+    return _header("iauv", gz, timestep, integrator) + f"<worldbody>{body}</worldbody></mujoco>"
 
 
 def swarm_mjcf(
