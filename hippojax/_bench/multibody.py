@@ -120,7 +120,7 @@ def run(sizes: list[int], *, steps: int, repeats: int) -> list[dict[str, Any]]:
     """Times both backends at each batch size.
 
     Returns:
-      one dict per (backend, batch): backend, batch, steps, seconds (best of ``repeats``),
+      one dict per (backend, batch): name, backend, batch, steps, seconds = wall_s (best of ``repeats``),
       iauv_steps_per_s, compile_s (first call: compile + one run), device, dtype.
     """
     device = str(jax.devices()[0])
@@ -130,7 +130,7 @@ def run(sizes: list[int], *, steps: int, repeats: int) -> list[dict[str, Any]]:
                            ("mjx_rigid", _mjx_runner)):
             roll, x0 = make(batch, steps)
             sec, compile_s = _time(roll, x0, repeats)
-            rows.append(dict(backend=name, batch=batch, steps=steps, seconds=sec,
+            rows.append(dict(name=f"iauv_{name}", backend=name, batch=batch, steps=steps, seconds=sec, wall_s=sec,
                              iauv_steps_per_s=batch * steps / sec, compile_s=compile_s, device=device,
                              dtype="float32"))
     return rows
