@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from hippojax.log._encode import quat_wxyz_from_euler
+
 __all__ = [
     "NED_ROOT_WXYZ",
     "eta_to_wxyz",
@@ -36,21 +38,7 @@ def eta_to_wxyz(eta: np.ndarray) -> np.ndarray:
     eta: (..., 6) poses [x y z phi theta psi] in n, m and rad (only the angles are used).
     Returns (..., 4) unit quaternions wxyz, n_R_b = Rz(psi) Ry(theta) Rx(phi) (thesis (1.3)).
     """
-    eta = np.asarray(eta, dtype=np.float64)
-    half = 0.5 * eta[..., 3:6]
-    c = np.cos(half)
-    s = np.sin(half)
-    cf, ct, cp = c[..., 0], c[..., 1], c[..., 2]
-    sf, st, sp = s[..., 0], s[..., 1], s[..., 2]
-    return np.stack(
-        [
-            cf * ct * cp + sf * st * sp,
-            sf * ct * cp - cf * st * sp,
-            cf * st * cp + sf * ct * sp,
-            cf * ct * sp - sf * st * cp,
-        ],
-        axis=-1,
-    )
+    return quat_wxyz_from_euler(np.asarray(eta, dtype=np.float64)[..., 3:6])
 
 
 def ned_to_world(p_n: np.ndarray) -> np.ndarray:
