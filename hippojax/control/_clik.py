@@ -14,7 +14,13 @@ The blocks of Fig. 5.9, one call per control period:
 3. inverse differential kinematics: the arm delivers v_d + K e minus what the measured
    vehicle twist already contributes (J_veh nu), by the damped least-squares inverse (5.11),
    plus the null-space motion (5.8) up the manipulability gradient (5.9)-(5.10), reusing
-   :mod:`hippojax.dynamics.arm`;
+   :mod:`hippojax.dynamics.arm`. The null-space projector is the exact orthogonal one
+   (:func:`hippojax.dynamics.arm.null_space_projector` with no inverse, from a QR of J_arm^T):
+   I - J* J with the damped J* is not a projector; it passes k^2 / (sigma^2 + k^2) of the
+   manipulability gradient's row-space part to the gripper (about 8 % at the default k = 2 cm
+   and sigma_min ~ 0.07 of an ordinary posture), which the Cartesian feedback then cancels.
+   The gradient is taken w.r.t. the arm joints only, k0 > 0 ascends w (see
+   :mod:`hippojax.dynamics.multibody._clik` for the gain's scale);
 4. joint PID: the joint-rate reference integrates into a joint-position reference q_ref
    (the controller's state), tracked by a PD in acceleration, q_ddot* = kp (q_ref - q) +
    kd (q_dot_ref - q_dot), turned into torques by the arm's inertia with the vehicle free,
@@ -176,7 +182,9 @@ def clik(p: ClikParams, obs: ClikObs, state: ClikState) -> tuple[Array, ClikStat
     J_veh, J_arm = J[:, :6], J[:, 6:]
     target = obs.v_d + e - J_veh @ v[:6]
     J_inv = _arm.dls_inverse(J_arm, p.damping)
-    null = _arm.null_space_projector(J_arm, J_inv) @ (p.k0 * _arm.manipulability_gradient(p.arm, qa))
+    # the exact projector, not I - J_inv J with the damped J_inv: at damping 2 cm that leaks
+    # ~8 % of the gradient's row-space part into the gripper motion (see the module doc)
+    null = _arm.null_space_projector(J_arm) @ (p.k0 * _arm.manipulability_gradient(p.arm, qa))
     qd_ref = _arm.limit_rates(p.arm, qa, J_inv @ target + null)
     q_ref = jnp.clip(state.q_ref + p.dt * qd_ref, qa - p.q_band, qa + p.q_band)
     q_ref = _arm.clamp_to_limits(p.arm, q_ref)

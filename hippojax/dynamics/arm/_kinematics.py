@@ -145,19 +145,42 @@ def manipulability_gradient(arm: ArmParams, q: Array) -> Array:
     return jax.grad(lambda x: manipulability(arm, x))(q)
 
 
-def null_space_projector(J: Array, J_inv: Array) -> Array:
-    """I_n - J_inv J of (5.8): (n, n) projector onto the null space of J."""
+def null_space_projector(J: Array, J_inv: Array | None = None) -> Array:
+    """The projector N of (5.8) onto the null space of J: (m, n) -> (n, n).
+
+    With ``J_inv=None`` (use this): the orthogonal projector I_n - Q Q^T, where J^T = Q R is
+    the reduced QR factorisation. It equals I_n - J^+ J of (5.7)-(5.8) wherever J has full row
+    rank, and unlike that formula it stays a projector at and near a singularity: N N = N,
+    N^T = N and J N = 0 to round-off whatever cond(J) is (Q is orthonormal by construction,
+    and range(J^T) lies in span(Q) even when J loses rank, so the null motion never leaks
+    into the task; at a singularity it only loses the lost direction).
+
+    With ``J_inv`` given: the thesis's literal I_n - J_inv J. That is a projector only when
+    J_inv is the exact pseudo-inverse (5.7). With the damped inverse (5.11) it is not: its
+    eigenvalues on the row space of J are k^2 / (sigma_i^2 + k^2), so it lets that fraction
+    of q_dot0 through to the end effector (at sigma ~ k, half of it), and a closed loop's
+    feedback then cancels it, fighting the secondary task. Do not pass a DLS inverse here.
+    """
     n = J.shape[1]
-    return jnp.eye(n, dtype=J.dtype) - J_inv @ J
+    eye = jnp.eye(n, dtype=J.dtype)
+    if J_inv is not None:
+        return eye - J_inv @ J
+    Q, _ = jnp.linalg.qr(J.T)  # (n, m), orthonormal columns spanning range(J^T)
+    return eye - Q @ Q.T
 
 
 def null_space_rates(arm: ArmParams, q: Array, v_e: Array, k0: Array, damping: Array | None = None) -> Array:
     """q_dot of (5.8) with q_dot0 = k0 (dw/dq)^T of (5.9)-(5.10).
 
+    The task part uses the exact pseudo-inverse (5.7), or the damped one (5.11) when
+    ``damping`` is given; the null-space part always uses the exact orthogonal projector of
+    :func:`null_space_projector` (never I - J* J with the damped J*, which leaks into the task).
+    k0 > 0 climbs w: a gradient *ascent* away from singularities.
+
     Args:
       q: (n,) joint angles, rad.
       v_e: (6,) desired end-effector twist [p_dot, omega] in frame <0>, m/s and rad/s.
-      k0: () gain of the manipulability gradient, >= 0.
+      k0: () gain of the manipulability gradient, >= 0, rad/s per unit of dw/dq.
       damping: () DLS damping k of (5.11), or None for the exact pseudo-inverse (5.7).
 
     Returns:
@@ -166,7 +189,7 @@ def null_space_rates(arm: ArmParams, q: Array, v_e: Array, k0: Array, damping: A
     J = jacobian(arm, q)
     J_inv = pinv_right(J) if damping is None else dls_inverse(J, damping)
     q0 = k0 * manipulability_gradient(arm, q)
-    return J_inv @ v_e + null_space_projector(J, J_inv) @ q0
+    return J_inv @ v_e + null_space_projector(J) @ q0
 
 
 def clamp_to_limits(arm: ArmParams, q: Array) -> Array:

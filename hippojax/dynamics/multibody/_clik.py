@@ -12,16 +12,36 @@ servoed to the CLIK rates. Each control step:
 3. a joint servo asks q_ddot = k_v (q_dot_ref - q_dot), and the joint torques that
    realise it on the floating system follow exactly from H and C (the vehicle's wrench
    is zero: H_bb nu_dot = -C_b - H_bq q_ddot, tau_q = H_qb nu_dot + H_qq q_ddot + C_q).
+
+The null-space term, and why it is built this way:
+
+* the projector is the exact orthogonal one onto null(J_arm)
+  (:func:`hippojax.dynamics.arm.null_space_projector`, from a QR of J_arm^T), not
+  I - J* J with the damped inverse J*: that matrix is not a projector and passes
+  k^2 / (sigma^2 + k^2) of the gradient's row-space part to the gripper, where the
+  Cartesian feedback K e then cancels it. With the exact projector J_arm N = 0, so the
+  self-motion adds no gripper velocity and the tracking loop has nothing to fight
+  (the vehicle's reaction to the arm's motion is a real disturbance; -J_veh nu and
+  K e take it, as they take the drift);
+* the gradient is (dw/dq_arm)^T of the arm's own w = sqrt(det(J J^T)) (5.10), taken
+  with respect to the 7 arm joints only (the vehicle is not part of the redundancy
+  here: it is unactuated). w is the same for J_arm in n and in the arm base frame <0>
+  (they differ by a rotation of both row blocks), so the fixed-base function is used;
+* k0 > 0 is gradient *ascent* (5.9). Only the component of the gradient along the
+  self-motion (for this 7-joint arm and a 6-D task, the one-dimensional "elbow swivel")
+  survives the projection: at ordinary postures it is a few per cent of |dw/dq| (w is
+  governed by the reach, i.e. the elbow, which the task fixes), so k0 must be of order
+  1 / |N dw/dq| ~ 1e2-1e3 rad/s per unit of dw/dq (w ~ 1e-3 for this arm, m^3) to move the
+  swivel at a fraction of a rad/s. The tests use k0 = 300.
 """
 
 from __future__ import annotations
 
-import jax
 import jax.numpy as jnp
 
 from hippojax.types import Array, pytree_dataclass
 
-from ..arm._kinematics import dls_inverse, manipulability
+from ..arm._kinematics import dls_inverse, manipulability_gradient, null_space_projector
 from ..arm._params import ArmParams
 from ._dynamics import bias_forces, end_effector_jacobian, end_effector_pose, mass_matrix, step
 from ._params import MultibodyParams
@@ -31,8 +51,9 @@ __all__ = ["ClikGains", "orientation_error", "clik_rates", "floating_joint_torqu
 
 @pytree_dataclass
 class ClikGains:
-    """K: () Cartesian error gain, 1/s.  damping: () DLS k of (5.11).  k0: () null-space
-    gain of (5.9).  k_v: () joint-servo rate gain, 1/s."""
+    """K: () Cartesian error gain, 1/s.  damping: () DLS k of (5.11) (task part only).
+    k0: () null-space gain of (5.9), >= 0, rad/s per unit of dw/dq (module doc: ~1e2-1e3).
+    k_v: () joint-servo rate gain, 1/s."""
 
     K: Array
     damping: Array
@@ -65,9 +86,8 @@ def clik_rates(mp: MultibodyParams, arm: ArmParams, x: Array, p_d: Array, v_d: A
     e = jnp.concatenate([p_d - T[:3, 3], orientation_error(T[:3, :3], R_d)])
     target = v_d + gains.K * e - J_veh @ v[:6]
     J_inv = dls_inverse(J_arm, gains.damping)
-    grad_w = jax.grad(lambda qa: manipulability(arm, qa))(q[7:])
-    null = jnp.eye(J_arm.shape[1], dtype=x.dtype) - J_inv @ J_arm
-    return J_inv @ target + null @ (gains.k0 * grad_w), e
+    grad_w = manipulability_gradient(arm, q[7:])  # w.r.t. the arm joints only
+    return J_inv @ target + null_space_projector(J_arm) @ (gains.k0 * grad_w), e
 
 
 def floating_joint_torques(mp: MultibodyParams, x: Array, qdd: Array, current: Array | None = None) -> Array:

@@ -133,3 +133,44 @@ def test_joint_limits_and_validation(arm):
         hj_arm.ArmParams.thesis(q_limit=-1.0)
     with pytest.raises(ValueError, match="d3"):
         hj_arm.ArmParams.thesis(d3=-0.1)
+
+
+@jax.jit
+def _projectors(arm, q, damping):
+    J = hj_arm.jacobian(arm, q)
+    N = hj_arm.null_space_projector(J)
+    N_dls = hj_arm.null_space_projector(J, hj_arm.dls_inverse(J, damping))
+    qd0 = hj_arm.null_space_rates(arm, q, jnp.zeros(6, q.dtype), jnp.asarray(300.0, q.dtype), damping)
+    return J, N, N_dls, qd0, hj_arm.manipulability_gradient(arm, q)
+
+
+# N from an orthonormal Q: round-off of a 7x6 QR, independent of cond(J)
+_PROJECTOR_TOLERANCE = 1e-12
+
+
+@pytest.mark.parametrize("q", [
+    (0.2, 0.4, -0.2, 0.9, 0.1, 0.5, 0.0),  # ordinary posture
+    (0.2, 0.4, -0.2, 0.9, 1.2, 0.02, 0.0),  # near-singular (the CLIK test's start)
+    (0.0, np.pi / 2, 0.0, 0.9, 0.0, 0.0, 0.0),  # singular: axes 1 = 3 and 5 = 7 aligned
+])
+def test_null_space_projector_is_a_projector(arm, q):
+    q = jnp.asarray(q)
+    J, N, N_dls, qd0, g = (np.asarray(a) for a in _projectors(arm, q, jnp.asarray(0.02)))
+    np.testing.assert_allclose(N @ N, N, atol=_PROJECTOR_TOLERANCE)
+    np.testing.assert_allclose(N, N.T, atol=_PROJECTOR_TOLERANCE)
+    np.testing.assert_allclose(J @ N, 0.0, atol=_PROJECTOR_TOLERANCE)
+    assert np.trace(N) > 0.999  # at least the one redundant direction is kept
+    s = np.linalg.svd(J, compute_uv=False)
+    if s.min() < 1e-6:
+        # singular: the projector above still holds; w = 0 there and sqrt(det) has no gradient
+        return
+    # the null-space rates of (5.8)-(5.9) move no part of the end effector, even with DLS
+    np.testing.assert_allclose(J @ qd0, 0.0, atol=_PROJECTOR_TOLERANCE * max(1.0, np.abs(qd0).max()))
+    # and k0 > 0 is an ascent direction of w
+    assert g @ qd0 >= 0.0
+    # full rank: the same projector as I - J^+ J of (5.7)-(5.8)
+    np.testing.assert_allclose(N, np.eye(7) - np.linalg.pinv(J) @ J, atol=1e-9)
+    # the literal I - J* J with the damped inverse is not one: it leaks into the task
+    # by k^2 / (sigma^2 + k^2) on the row space (0.08 at sigma_min = 0.068, k = 0.02)
+    assert np.abs(J @ N_dls).max() > 1e-3
+    assert np.abs(N_dls @ N_dls - N_dls).max() > 1e-2
