@@ -11,7 +11,21 @@ Conventions: the MuJoCo world is the NED frame n (so gravity is +z, "0 0 g"), th
 vehicle body frame is b (SNAME). Only rigid-body data go in: MuJoCo's inertia is a
 rigid body's (scalar mass), so the anisotropic added mass cannot be expressed in it;
 the hydrodynamic forces are applied from outside (see :mod:`hippojax.dynamics.multibody`).
-Contacts are disabled and geoms are massless visuals: the inertias are explicit.
+By default contacts are disabled and geoms are massless visuals: the inertias are explicit.
+
+Contact (``iauv_mjcf(..., contact=True)``, for the MJX/MuJoCo backends; hippojax's own
+multibody has none): a seabed plane at NED depth ``seabed_depth`` (the world z of the plane;
+NED z points down, so the plane geom is turned by pi about x and its normal, MuJoCo's local
++z, points up into the water), and massless collision geoms on every body: a capsule
+enveloping the hull (total length L, radius R), a capsule per arm link over its tube, and a
+sphere of the link radius at the gripper point <n>. Filtering: the seabed has contype 1,
+conaffinity 0, every body geom contype 2, conaffinity 1, so a body geom touches the seabed
+(1 & 1) and never another body geom (2 & 1 = 0): neighbouring links, which overlap at the
+joint housings by construction, and the hull around the shoulder never make contacts. The
+contact parameters are assumed, not measured: friction (sliding, torsional, rolling)
+= (0.6, 0.005, 1e-4), a metal/plastic housing on compacted sand or silt (sliding 0.5-0.7 in
+soil-mechanics tables); solref = (0.02 s, 1), MuJoCo's default critically damped soft contact,
+time constant >= 2 dt for the steps used here (<= 5 ms); solimp MuJoCo's default.
 """
 
 from __future__ import annotations
@@ -24,7 +38,8 @@ import numpy as np
 from hippojax.dynamics.arm._kinematics import link_tree
 from hippojax.dynamics.arm._params import ArmParams
 
-__all__ = ["arm_mjcf", "iauv_mjcf", "swarm_mjcf", "quat_from_matrix"]
+__all__ = ["arm_mjcf", "iauv_mjcf", "swarm_mjcf", "quat_from_matrix", "seabed_geom", "CONTACT_FRICTION",
+           "CONTACT_SOLREF"]
 
 
 def _f(x: Any) -> str:
@@ -71,8 +86,26 @@ def _from_spatial(I6: Any) -> tuple[float, np.ndarray, np.ndarray]:
     return m, com, I6[:3, :3] - m * C @ C.T
 
 
+# assumed contact parameters (module doc): a housing on compacted sand or silt
+CONTACT_FRICTION = (0.6, 0.005, 1e-4)
+CONTACT_SOLREF = (0.02, 1.0)
+# collision filtering (module doc): the seabed collides with body geoms, body geoms with nothing else
+_SEABED_BITS = 'contype="1" conaffinity="0"'
+_BODY_BITS = 'contype="2" conaffinity="1"'
+
+
+def _contact_attrs() -> str:
+    return f'{_BODY_BITS} condim="3" friction="{_f(CONTACT_FRICTION)}" solref="{_f(CONTACT_SOLREF)}" mass="0"'
+
+
+def seabed_geom(depth: float) -> str:
+    """The seabed: a plane at NED z = ``depth`` (m), its normal up (-z in n)."""
+    return (f'<geom name="seabed" type="plane" pos="0 0 {float(depth)!r}" quat="0 1 0 0" size="0 0 1" '
+            f'{_SEABED_BITS} condim="3" friction="{_f(CONTACT_FRICTION)}" solref="{_f(CONTACT_SOLREF)}"/>')
+
+
 def _arm_bodies(arm: ArmParams, T_parent_0: np.ndarray, prefix: str, limits: bool,
-                inertias: Any = None) -> str:
+                inertias: Any = None, contact: bool = False) -> str:
     """Nested link bodies of one arm; frame <0> at ``T_parent_0`` in the parent body.
     ``inertias``: (n, 6, 6) spatial inertias (angular first, link origin) to write instead
     of the links' rigid ones (the MJX backend folds part of the added mass in)."""
@@ -96,16 +129,23 @@ def _arm_bodies(arm: ArmParams, T_parent_0: np.ndarray, prefix: str, limits: boo
             f'<geom type="cylinder" fromto="{_f(geom_from + geom_to)}" size="{_f(r[i])}"'
             ' contype="0" conaffinity="0" mass="0"/>'
         )
+        if contact:
+            opens.append(f'<geom name="{prefix}link{i + 1}_col" type="capsule" fromto="{_f(geom_from + geom_to)}" '
+                         f'size="{_f(r[i])}" {_contact_attrs()}/>')
         closes.append("</body>")
     site = f'<site name="{prefix}ee" {_pose(X_ee)}/>'
+    if contact:
+        site += (f'<geom name="{prefix}gripper" type="sphere" pos="{_f(X_ee[:3, 3])}" size="{_f(r[-1])}" '
+                 f"{_contact_attrs()}/>")
     return "".join(opens) + site + "".join(reversed(closes))
 
 
-def _header(name: str, g: float, timestep: float, integrator: str = "RK4") -> str:
+def _header(name: str, g: float, timestep: float, integrator: str = "RK4", contact: bool = False) -> str:
+    flags = "" if contact else '<flag contact="disable"/>'
     return (
         f'<mujoco model="{name}"><compiler angle="radian" inertiafromgeom="false" autolimits="false"/>'
         f'<option gravity="0 0 {g!r}" timestep="{timestep!r}" integrator="{integrator}">'
-        '<flag contact="disable"/></option>'
+        f"{flags}</option>"
     )
 
 
@@ -125,18 +165,22 @@ def _base_T(arm: ArmParams) -> np.ndarray:
 
 
 def _vehicle_body(vehicle: Any, arm: ArmParams, prefix: str, pose: str, limits: bool, hull: Sequence[float],
-                  inertias: Any = None) -> str:
+                  inertias: Any = None, contact: bool = False) -> str:
     if inertias is None:
         m, r_g, I_g = (np.asarray(x, np.float64) for x in (vehicle.mass, vehicle.r_g, vehicle.inertia))
     else:
         m, r_g, I_g = _from_spatial(inertias[0])
     length, radius = hull
+    half = max(length / 2 - radius, 0.0)  # the capsule's segment: its tips at +-length/2
     return (
         f'<body name="{prefix}vehicle" {pose}><freejoint name="{prefix}base"/>'
         f"{_inertial(m, r_g, I_g)}"
         f'<geom type="cylinder" fromto="{_f([-length / 2, 0, 0, length / 2, 0, 0])}" size="{_f(radius)}"'
         ' contype="0" conaffinity="0" mass="0"/>'
-        f"{_arm_bodies(arm, _base_T(arm), prefix, limits, None if inertias is None else inertias[1:])}</body>"
+        + (f'<geom name="{prefix}hull" type="capsule" fromto="{_f([-half, 0, 0, half, 0, 0])}" size="{_f(radius)}" '
+           f"{_contact_attrs()}/>" if contact else "")
+        + f"{_arm_bodies(arm, _base_T(arm), prefix, limits, None if inertias is None else inertias[1:], contact)}"
+        "</body>"
     )
 
 
@@ -150,6 +194,8 @@ def iauv_mjcf(
     hull: Sequence[float] = (0.35, 0.105),
     body_inertias: Any = None,
     integrator: str = "RK4",
+    contact: bool = False,
+    seabed_depth: float = 10.0,
 ) -> str:
     """The I-AUV: a free-joint vehicle body (rigid part of ``vehicle``) carrying ``arm``.
 
@@ -161,12 +207,16 @@ def iauv_mjcf(
       body_inertias: (1+n, 6, 6) spatial inertias (angular first, about each body origin,
         rigid-body form) to write instead of the rigid ones, or None.
       integrator: MuJoCo's option (RK4, Euler, implicitfast).
+      contact: add the seabed plane and the collision geoms (module doc); False (default)
+        gives the contact-free model, unchanged.
+      seabed_depth: NED z of the seabed plane, m (with ``contact``).
 
     qpos = [n_p_b (3), n_q_b wxyz (4), q (7)]; qvel = [n_v (3, world frame), b_omega (3), q_dot (7)].
     """
     gz = float(np.asarray(vehicle.weight) / np.asarray(vehicle.mass)) if g is None else float(g)
-    body = _vehicle_body(vehicle, arm, "", 'pos="0 0 0"', limits, hull, body_inertias)
-    return _header("iauv", gz, timestep, integrator) + f"<worldbody>{body}</worldbody></mujoco>"
+    body = _vehicle_body(vehicle, arm, "", 'pos="0 0 0"', limits, hull, body_inertias, contact)
+    floor = seabed_geom(seabed_depth) if contact else ""
+    return _header("iauv", gz, timestep, integrator, contact) + f"<worldbody>{floor}{body}</worldbody></mujoco>"
 
 
 def swarm_mjcf(

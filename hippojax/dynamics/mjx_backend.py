@@ -32,6 +32,19 @@ built-in I-AUV: see the tests and the benchmark note). MuJoCo's RK4 also holds
 each stage. Both differences are first order in the time step: the two backends agree to
 O(dt), not to round-off (tests/multibody/test_mjx_backend.py).
 
+Contact (``MjxIAUV.create(..., contact=True, seabed_depth=z)``): the MJCF gets a seabed plane
+at NED depth z and collision geoms on the hull, links and gripper (:func:`._mjcf.iauv_mjcf`
+documents the geoms, the filtering and the assumed friction and solref). The contact forces
+are MuJoCo's (soft constraints, solved inside ``mjx.step``); hippojax's hydrodynamics still
+enter through ``qfrc_applied`` with the lagged acceleration, which now includes the contact
+accelerations. :func:`hydro_qfrc` is that force for one state, so the same forces can drive
+the MuJoCo C engine (``mj_step``) on the same MJCF (:func:`system_mjcf`) as an oracle for
+the contact path (tests/multibody/test_mjx_backend.py: settling on the seabed and the
+gripper's contact force, on the C engine). Not yet measured: MJX's contact rollouts against
+the C engine's. On a 2-core CPU the contact ``mjx.step`` (16 body geoms on one plane)
+compiled in ~130 s and then ran at seconds per step, too slow for CI there; run that
+comparison on a GPU.
+
 ``mujoco`` and ``mujoco.mjx`` are imported inside the functions, so ``import hippojax``
 stays light.
 """
@@ -50,7 +63,8 @@ from ._kinematics import rotation_matrix_from_quat
 from .multibody._dynamics import forward_dynamics, inverse_dynamics, mass_matrix
 from .multibody._params import MultibodyParams
 
-__all__ = ["MjxIAUV", "fold_added_mass", "feedback_radius", "mjx_init", "mjx_step", "mjx_rollout", "rollout"]
+__all__ = ["MjxIAUV", "fold_added_mass", "feedback_radius", "mjx_init", "mjx_step", "mjx_rollout", "rollout",
+           "system_mjcf", "hydro_qfrc", "accel_from_mujoco"]
 
 
 def fold_added_mass(mp: MultibodyParams) -> Array:
@@ -86,24 +100,37 @@ class MjxIAUV:
 
     @classmethod
     def create(cls, mp: MultibodyParams, vehicle: Any, arm: Any, dt: float, *, fold: bool = True,
-               integrator: str = "RK4") -> MjxIAUV:
+               integrator: str = "RK4", contact: bool = False, seabed_depth: float = 10.0) -> MjxIAUV:
         """Builds the MJX model of ``mp`` (built from ``vehicle`` and ``arm``).
 
         Args:
           dt: MuJoCo's timestep, s.  fold: put the rigid-form added mass into the MJCF
             inertias (False: every bit of added mass by acceleration feedback).
           integrator: MuJoCo's (RK4, Euler, implicitfast).
+          contact: add the seabed at NED z = ``seabed_depth`` (m) and the collision geoms
+            (module doc); False (default) is the contact-free model.
         """
         import mujoco
         from mujoco import mjx
 
-        from ._mjcf import iauv_mjcf
-
+        xml = system_mjcf(mp, vehicle, arm, dt, fold=fold, integrator=integrator, contact=contact,
+                          seabed_depth=seabed_depth)
         F = fold_added_mass(mp) if fold else jnp.zeros_like(mp.added_mass)
-        inertias = np.asarray(mp.inertia_rb + F, np.float64)
-        xml = iauv_mjcf(vehicle, arm, g=0.0, timestep=float(dt), body_inertias=inertias, integrator=integrator)
         model = mujoco.MjModel.from_xml_string(xml)
         return cls(model=mjx.put_model(model), full=mp, fold=F.astype(mp.inertia_rb.dtype))
+
+
+def system_mjcf(mp: MultibodyParams, vehicle: Any, arm: Any, dt: float, *, fold: bool = True,
+                integrator: str = "RK4", contact: bool = False, seabed_depth: float = 10.0) -> str:
+    """The MJCF that :meth:`MjxIAUV.create` compiles (same arguments): MuJoCo's gravity off,
+    the rigid inertias plus the fold. Load it with ``mujoco.MjModel.from_xml_string`` to run
+    the same system on the C engine (with :func:`hydro_qfrc` as ``qfrc_applied``)."""
+    from ._mjcf import iauv_mjcf
+
+    F = fold_added_mass(mp) if fold else jnp.zeros_like(mp.added_mass)
+    inertias = np.asarray(mp.inertia_rb + F, np.float64)
+    return iauv_mjcf(vehicle, arm, g=0.0, timestep=float(dt), body_inertias=inertias, integrator=integrator,
+                     contact=contact, seabed_depth=seabed_depth)
 
 
 def feedback_radius(mp: MultibodyParams, q: Array, fold: bool = True) -> Array:
@@ -124,9 +151,33 @@ def _to_mujoco(q: Array, v: Array) -> tuple[Array, Array]:
     return R, jnp.concatenate([R @ v[:3], v[3:]])
 
 
-def _accel_from_mujoco(R: Array, v: Array, qacc: Array) -> Array:
-    """MuJoCo's qacc (world-frame linear) -> hippojax's [nu_dot (body frame); q_ddot]."""
+def accel_from_mujoco(R: Array, v: Array, qacc: Array) -> Array:
+    """MuJoCo's qacc (world-frame linear) -> hippojax's [nu_dot (body frame); q_ddot].
+
+    R: (3, 3) n_R_b.  v: (13,) hippojax velocities [nu, q_dot].  qacc: (13,) MuJoCo's."""
     return jnp.concatenate([R.T @ qacc[:3] - jnp.cross(v[3:6], v[:3]), qacc[3:]])
+
+
+def hydro_qfrc(system: MjxIAUV, qpos: Array, qvel: Array, a_prev: Array, tau: Array,
+               current: Array | None = None) -> tuple[Array, Array, Array]:
+    """The generalized force to apply in MuJoCo (``qfrc_applied``) at one state.
+
+    Args:
+      qpos: (14,) MuJoCo's qpos (= hippojax's q).  qvel: (13,) MuJoCo's qvel (world-frame
+        linear velocity of the vehicle).  a_prev: (13,) last step's acceleration, hippojax layout.
+      tau: (13,) [body wrench (N, N m); joint torques (N m)].  current: (3,) in n, m/s, or None.
+
+    Returns:
+      (qfrc (13,) in MuJoCo's layout, n_R_b (3, 3), v (13,) hippojax velocities).
+    """
+    dt = a_prev.dtype
+    q = qpos.astype(dt)
+    R = rotation_matrix_from_quat(q[3:7])
+    v = jnp.concatenate([R.T @ qvel[:3].astype(dt), qvel[3:].astype(dt)])
+    with jax.named_scope("mjx_hydro_forces"):
+        f = tau - inverse_dynamics(system.hydro, q, v, a_prev, current)
+        qfrc = jnp.concatenate([R @ f[:3], f[3:]])
+    return qfrc, R, v
 
 
 def mjx_init(system: MjxIAUV, x0: Array, tau0: Array, current: Array | None = None) -> tuple[Any, Array]:
@@ -157,14 +208,9 @@ def mjx_step(system: MjxIAUV, d: Any, a_prev: Array, tau: Array, current: Array 
     from mujoco import mjx
 
     dt = a_prev.dtype
-    q = d.qpos.astype(dt)
-    R = rotation_matrix_from_quat(q[3:7])
-    v = jnp.concatenate([R.T @ d.qvel[:3].astype(dt), d.qvel[3:].astype(dt)])
-    with jax.named_scope("mjx_hydro_forces"):
-        f = tau - inverse_dynamics(system.hydro, q, v, a_prev, current)
-        qfrc = jnp.concatenate([R @ f[:3], f[3:]])
+    qfrc, R, v = hydro_qfrc(system, d.qpos, d.qvel, a_prev, tau, current)
     d1 = mjx.step(system.model, d.replace(qfrc_applied=qfrc.astype(d.qfrc_applied.dtype)))
-    a = _accel_from_mujoco(R, v, d1.qacc.astype(dt))
+    a = accel_from_mujoco(R, v, d1.qacc.astype(dt))
     q1 = d1.qpos.astype(dt)
     R1 = rotation_matrix_from_quat(q1[3:7])
     x1 = jnp.concatenate([q1, R1.T @ d1.qvel[:3].astype(dt), d1.qvel[3:].astype(dt)])

@@ -116,3 +116,138 @@ def test_mjx_backend_difference_is_first_order(setup):
     (e1, scale), (e2, _) = _error(setup, 4e-3, 1), _error(setup, 2e-3, 2)
     assert e1 < _AGREEMENT_RTOL * scale, (e1, scale)
     assert _ORDER_RATIO[0] < e2 / e1 < _ORDER_RATIO[1], (e1, e2)
+
+
+# --- contact: the seabed plane and the collision geoms (iauv_mjcf(contact=True)) ----------------
+
+_CONTACT_DT = 4e-3
+# the I-AUV made 3 % heavy in water (the vehicle's buoyancy 0.97 W): 9.4 N net weight with the arm
+_HEAVY = 0.97
+# arm laid back under the hull as a keel (joint 1 turned by pi, elbow straight), held by a stiff
+# inertia-scaled joint PD (50 rad/s, critically damped; a soft one lets the keel sag and rock)
+_KEEL = (np.pi, 0.0, 0.0, -np.pi / 2, 0.0, 0.0, 0.0)
+_PD = (2500.0, 100.0)
+_SEABED = 0.19  # NED z of the seabed, m: 15 mm below the keel's lowest point at the start
+# MuJoCo's soft contact under ~10 N: measured steady penetration ~2e-5 m; 1 mm is "at the plane"
+_PENETRATION_TOL = 1e-3
+# at rest after 2 s: measured max |qvel| ~2e-3 (m/s, rad/s); contact force ~ net weight to 10 %
+_REST_SPEED = 2e-2
+
+
+def _heavy(robot):
+    mp = robot.multibody
+    return mp.replace(buoyancy=mp.buoyancy.at[0].set(_HEAVY * mp.weight[0]))
+
+
+def _arm_hold(mp, q_hold):
+    kp, kd = _PD
+
+    def tau(x):
+        H = mb.mass_matrix(mp, x[:14])
+        H_eff = H[6:, 6:] - H[6:, :6] @ jnp.linalg.solve(H[:6, :6], H[:6, 6:])
+        return jnp.concatenate([jnp.zeros(6, x.dtype), H_eff @ (-kp * (x[7:14] - q_hold) - kd * x[20:27])])
+
+    return tau
+
+
+def _run_c(mp, robot, q_arm, depth, steps, wrench=(0.0,) * 6):
+    """MuJoCo C on the contact MJCF, hippojax's hydrodynamics applied through qfrc_applied
+    (the same :func:`hydro_qfrc` the MJX step uses). Returns (model, data, max |qvel| per step)."""
+    m = mujoco.MjModel.from_xml_string(mxb.system_mjcf(mp, robot.vehicle, robot.arm, _CONTACT_DT,
+                                                       integrator="Euler", contact=True, seabed_depth=depth))
+    d = mujoco.MjData(m)
+    system = mxb.MjxIAUV(model=None, full=mp, fold=mxb.fold_added_mass(mp))
+    hold = _arm_hold(mp, jnp.asarray(q_arm))
+    w = jnp.concatenate([jnp.asarray(wrench), jnp.zeros(7)])
+
+    @jax.jit
+    def force(qpos, qvel, a_prev):
+        R = mxb.rotation_matrix_from_quat(qpos[3:7])
+        x = jnp.concatenate([qpos, R.T @ qvel[:3], qvel[3:]])
+        qfrc, R, v = mxb.hydro_qfrc(system, qpos, qvel, a_prev, hold(x) + w)
+        return qfrc, R, v
+
+    d.qpos[:] = np.r_[0, 0, 0, 1, 0, 0, 0, q_arm]
+    x0 = jnp.asarray(np.r_[d.qpos, np.zeros(13)])
+    a = mb.forward_dynamics(mp, x0[:14], x0[14:], hold(x0) + w)
+    speed = []
+    for _ in range(steps):
+        qfrc, R, v = force(jnp.asarray(d.qpos), jnp.asarray(d.qvel), a)
+        d.qfrc_applied[:] = np.asarray(qfrc)
+        mujoco.mj_step(m, d)
+        a = mxb.accel_from_mujoco(R, v, jnp.asarray(d.qacc))
+        speed.append(np.abs(d.qvel).max())
+    return m, d, np.asarray(speed)
+
+
+def _contact_normal_forces(m, d):
+    f6 = np.zeros(6)
+    out = []
+    for c in range(d.ncon):
+        mujoco.mj_contactForce(m, d, c, f6)
+        names = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) for g in (d.contact[c].geom1, d.contact[c].geom2)}
+        out.append((names, f6[0], -d.contact[c].dist))
+    return out
+
+
+def test_default_mjcf_has_no_contact(setup):
+    robot = setup[0]
+    xml = iauv_mjcf(robot.vehicle, robot.arm)
+    assert xml == iauv_mjcf(robot.vehicle, robot.arm, contact=False, seabed_depth=3.0)
+    assert '<flag contact="disable"/>' in xml and "seabed" not in xml and "capsule" not in xml
+    model = mujoco.MjModel.from_xml_string(xml)
+    assert not np.any(model.geom_contype) and not np.any(model.geom_conaffinity)
+    # with contact: one plane, and the body geoms collide with it only (never with each other)
+    mc = mujoco.MjModel.from_xml_string(iauv_mjcf(robot.vehicle, robot.arm, contact=True, seabed_depth=3.0))
+    col = [i for i in range(mc.ngeom) if mc.geom_contype[i]]
+    names = [mujoco.mj_id2name(mc, mujoco.mjtObj.mjOBJ_GEOM, i) for i in col]
+    assert names[0] == "seabed" and {"hull", "gripper", "link1_col", "link7_col"} <= set(names)
+    for i in col[1:]:
+        for j in col[1:]:
+            assert not (mc.geom_contype[i] & mc.geom_conaffinity[j])
+    # the plane's normal points up in NED (-z), at the given depth
+    sb = col[0]
+    data = mujoco.MjData(mc)
+    mujoco.mj_forward(mc, data)
+    np.testing.assert_allclose(data.geom_xmat[sb].reshape(3, 3)[:, 2], [0, 0, -1], atol=1e-12)
+    assert data.geom_xpos[sb][2] == 3.0
+
+
+@pytest.fixture(scope="module")
+def settled_c(setup):
+    robot = setup[0]
+    mp = _heavy(robot)
+    return _run_c(mp, robot, _KEEL, _SEABED, 500)
+
+
+def test_heavy_iauv_settles_on_the_seabed(settled_c):
+    m, d, speed = settled_c
+    contacts = _contact_normal_forces(m, d)
+    assert contacts, "no contact: the I-AUV did not reach the seabed"
+    assert max(pen for _, _, pen in contacts) < _PENETRATION_TOL
+    assert speed[-50:].max() < _REST_SPEED, speed[-50:].max()
+    assert speed.max() > 0.05  # it really moved (sank) before stopping
+    # the seabed carries the net weight (weight - buoyancy of all bodies)
+    robot = hv.iauv()
+    mp = _heavy(robot)
+    net = float(jnp.sum(mp.weight) - jnp.sum(mp.buoyancy))
+    total = sum(f for _, f, _ in contacts)
+    assert abs(total - net) < 0.1 * net, (total, net)
+    # only the seabed is ever in contact (no body-body contacts)
+    assert all("seabed" in names for names, _, _ in contacts)
+
+
+def test_gripper_touching_the_seabed_feels_a_contact_force(setup):
+    robot = setup[0]
+    mp = robot.multibody
+    q_arm = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # upper arm forward, forearm and gripper down
+    m0 = mujoco.MjModel.from_xml_string(iauv_mjcf(robot.vehicle, robot.arm, contact=True, seabed_depth=5.0))
+    d0 = mujoco.MjData(m0)
+    d0.qpos[:] = np.r_[0, 0, 0, 1, 0, 0, 0, q_arm]
+    mujoco.mj_forward(m0, d0)
+    gid = mujoco.mj_name2id(m0, mujoco.mjtObj.mjOBJ_GEOM, "gripper")
+    depth = d0.geom_xpos[gid][2] + m0.geom_size[gid][0] + 0.005  # 5 mm below the gripper
+    # a 5 N downward body force (heave) pushes the (1 % buoyant) I-AUV onto its gripper
+    m, d, _ = _run_c(mp, robot, q_arm, depth, 150, wrench=(0.0, 0.0, 5.0, 0.0, 0.0, 0.0))
+    forces = [f for names, f, _ in _contact_normal_forces(m, d) if "gripper" in names]
+    assert forces and sum(forces) > 1.0, forces
