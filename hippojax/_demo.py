@@ -65,7 +65,8 @@ def metrics(spec, traj):
     w = spec.world
     robot = w.chain.robot
     qs, _, q_obj, _ = sim.split_chain_state(traj.x, 4, robot.nq, robot.nv)
-    return tr.transport_summary(w.params, w.mission, traj.t, q_obj, qs[..., :3], traj.x_ee, traj.psi, traj.tau, w.dt)
+    return tr.transport_summary(w.params, w.mission, traj.t, q_obj, qs[..., :3], traj.x_ee, traj.psi, traj.tau, w.dt,
+                                traj.arm_ext)
 
 
 def record(spec, traj, m: dict, every: int = 10):
@@ -106,7 +107,9 @@ def record(spec, traj, m: dict, every: int = 10):
     spheres.append(Sphere("goal G_d(t)", G, 0.05, kind="swarm"))
     x_ee = np.asarray(traj.x_ee[::every], np.float64)
     for k in range(4):  # Fig. 7.16: red, the vehicle-object potential; green, the vehicle-vehicle one
-        spheres.append(Sphere(f"{VEHICLE_NAMES[k]}/workspace R_max", x_ee[:, k], float(sw.R_max),
+        # the arm-collision bound R_min around the gripper (R_max bounds the arm's own extension,
+        # shoulder to wrist: hippojax.swarm.transport)
+        spheres.append(Sphere(f"{VEHICLE_NAMES[k]}/arm collision R_min", x_ee[:, k], float(sw.R_min),
                               kind="object_influence"))
         spheres.append(Sphere(f"{VEHICLE_NAMES[k]}/collision d_c", np.asarray(qs[:, k, :3]), float(sw.d_c) / 2,
                               kind="vehicle_influence"))
@@ -208,7 +211,9 @@ def run(args: argparse.Namespace) -> int:
     print(f"  obstacle clearance   object {m['min_object_clearance']:.3f} m, vehicles "
           f"{m['min_vehicle_clearance']:.3f} m (surface to surface / centre)")
     print(f"  end-effector dist.   [{m['min_ee_distance']:.3f}, {m['max_ee_distance']:.3f}] m "
-          f"within [R_min, R_max] = [{float(sw.R_min)}, {float(sw.R_max)}] m")
+          f"from the vehicle (>= R_min = {float(sw.R_min)} m)")
+    print(f"  arm extension        [{m['min_arm_extension']:.3f}, {m['max_arm_extension']:.3f}] m shoulder-wrist "
+          f"(<= R_max = {float(sw.R_max)} m; elbow straight at 0.300 m)")
     print(f"  constraint drift     {m['max_drift_position'] * 1e3:.3f} mm, {m['max_drift_rotation'] * 1e3:.3f} mrad")
     print(f"  control effort       {m['control_effort']:.1f} N^2 s")
     print(f"  settling time        {m['settling_time']:.1f} s (object within 5 cm of the goal)")

@@ -41,6 +41,7 @@ from hippojax import dynamics as dyn
 from hippojax.dynamics import multibody as mbd
 from hippojax.swarm import comms as cm
 from hippojax.swarm import planner as pl
+from hippojax.swarm import potentials as pot
 from hippojax.swarm import transport as tr
 from hippojax.swarm.potentials import SwarmParams
 from hippojax.types import Array, pytree_dataclass, static
@@ -205,7 +206,8 @@ class TransportState:
 class TransportTrajectory:
     """A §7.3 rollout, time first. t: (T+1,) s; x: (T+1, D) flat states; eta_d: (T, K, 6);
     p_obj_d: (T, 3) the object's plan; tau: (T, K, 6+n) [body wrench, joint torques];
-    x_ee: (T+1, K, 3) gripper positions; psi: (T+1, K, 6) constraint violation [m, rad]."""
+    x_ee: (T+1, K, 3) gripper positions; psi: (T+1, K, 6) constraint violation [m, rad];
+    arm_ext: (T+1, K) each arm's extension |wrist centre - shoulder|, m."""
 
     t: Array
     x: Array
@@ -214,6 +216,7 @@ class TransportTrajectory:
     tau: Array
     x_ee: Array
     psi: Array
+    arm_ext: Array
 
 
 def split_chain_state(x: Array, K: int, nq: int, nv: int) -> tuple[Array, Array, Array, Array]:
@@ -263,25 +266,26 @@ def _chain_observe(world: TransportWorld, x: Array, K: int):
     qs, vs, q_o, _ = split_chain_state(x, K, cc.robot.nq, cc.robot.nv)
     T = jax.vmap(lambda q: mbd.end_effector_pose(cc.robot, q))(qs)
     psi = mbd.closed.constraint_violation(cc, qs, q_o)
-    return qs, vs, T, psi
+    ext = tr.arm_extension(world.mission, qs, T)
+    return qs, vs, T, psi, ext
 
 
 def transport_step(world: TransportWorld, s: TransportState):
-    """One step of the §7.3 world; returns the next state and (x_next, eta_d, p_obj_d, tau, x_ee, psi)
-    where x_ee and psi are those of the state the step started from."""
+    """One step of the §7.3 world; returns the next state and (x_next, eta_d, p_obj_d, tau, x_ee, psi,
+    |arm_ext|) where the last three are those of the state the step started from."""
     dt = world.dt
     K = s.pid.integral.shape[0]
     t = s.k.astype(dt.dtype) * dt
     m = world.mission
     with jax.named_scope("kinematics"):
-        qs, vs, T, psi = _chain_observe(world, s.x, K)
+        qs, vs, T, psi, ext = _chain_observe(world, s.x, K)
         p_est, _ = tr.object_pose_from_grippers(m, T)
         x_obj = jnp.mean(p_est, axis=0)
     with jax.named_scope("comms"):
         rel, comms = cm.comms_step(world.comms, s.comms, qs[:, :3], dt)
     with jax.named_scope("planner"):
         p_obj_d, v_obj_d, eta_d, eta_d_dot, planner = tr.transport_planner_step(
-            world.params, m, s.planner, x_obj, qs[:, :3], T[:, :3, 3], rel, t, dt)
+            world.params, m, s.planner, x_obj, qs[:, :3], T[:, :3, 3], ext, rel, t, dt)
     with jax.named_scope("controller"):
         eta = jnp.concatenate([qs[:, :3], jax.vmap(dyn.euler_from_quat)(qs[:, 3:7])], axis=1)
         obs = ctl.PIDObs(eta=eta, nu=vs[:, :6], eta_d=eta_d, eta_d_dot=eta_d_dot)
@@ -297,20 +301,21 @@ def transport_step(world: TransportWorld, s: TransportState):
     with jax.named_scope("dynamics"):
         x = _chain_step(world, s.x, taus, K)
     nxt = TransportState(k=s.k + 1, x=x, pid=pid, clik=clik, planner=planner, comms=comms)
-    return nxt, (x, eta_d, p_obj_d, taus, T[:, :3, 3], psi)
+    return nxt, (x, eta_d, p_obj_d, taus, T[:, :3, 3], psi, pot.safe_norm(ext))
 
 
 def transport_rollout(world: TransportWorld, s0: TransportState, steps: int) -> tuple[TransportState,
                                                                                       TransportTrajectory]:
     """``steps`` §7.3 world steps with ``lax.scan`` (one scenario)."""
-    final, (xs, eta_d, p_obj_d, tau, x_ee, psi) = jax.lax.scan(lambda s, _: transport_step(world, s), s0, None,
-                                                                length=steps)
+    final, (xs, eta_d, p_obj_d, tau, x_ee, psi, ext) = jax.lax.scan(lambda s, _: transport_step(world, s), s0, None,
+                                                                     length=steps)
     K = s0.pid.integral.shape[0]
-    _, _, T_end, psi_end = _chain_observe(world, final.x, K)
+    _, _, T_end, psi_end, ext_end = _chain_observe(world, final.x, K)
     t = (s0.k + jnp.arange(steps + 1, dtype=jnp.int32)).astype(world.dt.dtype) * world.dt
     return final, TransportTrajectory(
         t=t, x=jnp.concatenate([s0.x[None], xs], axis=0), eta_d=eta_d, p_obj_d=p_obj_d, tau=tau,
-        x_ee=jnp.concatenate([x_ee, T_end[None, :, :3, 3]], axis=0), psi=jnp.concatenate([psi, psi_end[None]], axis=0))
+        x_ee=jnp.concatenate([x_ee, T_end[None, :, :3, 3]], axis=0), psi=jnp.concatenate([psi, psi_end[None]], axis=0),
+        arm_ext=jnp.concatenate([ext, pot.safe_norm(ext_end)[None]], axis=0))
 
 
 @partial(jax.jit, static_argnames=("steps", "batched_world"))

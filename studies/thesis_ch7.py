@@ -286,9 +286,9 @@ def run_7_3(out: Path) -> str:
         jax.block_until_ready(traj.x)
         bar.update(1)
     head = ("| case | comms | final object error [m] | max object error [m] | object clearance [m] "
-            "| vehicle clearance [m] | EE distance [m] (R_min-R_max) | drift [mm / mrad] | control effort "
-            "| settling time (5 cm) [s] |")
-    lines = [head, "|" + "---|" * 10]
+            "| vehicle clearance [m] | EE distance [m] (>= R_min) | arm extension [m] (<= R_max) "
+            "| drift [mm / mrad] | control effort | settling time (5 cm) [s] |")
+    lines = [head, "|" + "---|" * 11]
     results = {}
     for i, name in enumerate(TRANSPORT_COMMS):
         tr_i = jax.tree.map(lambda a, i=i: a[i], traj)
@@ -297,7 +297,8 @@ def run_7_3(out: Path) -> str:
         lines.append(
             f"| §7.3 | {name} | {_fmt(m['final_object_error'])} | {_fmt(m['max_object_error'])} | "
             f"{_fmt(m['min_object_clearance'])} | {_fmt(m['min_vehicle_clearance'])} | "
-            f"{m['min_ee_distance']:.3f}-{m['max_ee_distance']:.3f} ({float(sw.R_min)}-{float(sw.R_max)}) | "
+            f"{m['min_ee_distance']:.3f}-{m['max_ee_distance']:.3f} ({float(sw.R_min)}) | "
+            f"{m['min_arm_extension']:.3f}-{m['max_arm_extension']:.3f} ({float(sw.R_max)}) | "
             f"{m['max_drift_position'] * 1e3:.2f} / {m['max_drift_rotation'] * 1e3:.2f} | "
             f"{_fmt(m['control_effort'])} | {_fmt(m['settling_time'], 's')} |")
         results[f"7.3 / {name}"] = {k: float(v) for k, v in m.items() if np.ndim(v) == 0}

@@ -31,13 +31,19 @@ The planner (Fig. 6.7), written once for the group and once per vehicle:
   Desired roll and pitch 0, yaw held (the angular controllers of Figs. 7.18-7.21).
 * arm i: CLIK (:mod:`hippojax.control`) towards the planned object's grasp frame i.
 
-Workspace bounds (assumed): the gripper sits 0.47 m from the vehicle's origin at the start; the
-arm (0.41 m from a mount 0.16 m from the origin) reaches at most ~0.57 m. The thesis defines
-R_max as "the maximum extension of the robotic arm" (6.17): R_max = 0.55 m, 2 cm short of the
-full stretch (a singularity), with a stiff, saturated pull beyond it (k_WS = 100, f_ws_max = 5;
-with R_max = 0.52 m and k_WS = 20 the grippers reached 0.553 m while the group turned around the
-obstacle: the vehicles' PID lags the pull). R_min = 0.25 m keeps the gripper off the hull
-(radius 0.105 m) with room for the wrist.
+Workspace bounds (assumed). The thesis measures (6.16)-(6.17) from the vehicle to the end
+effector, with R_max "the maximum extension of the robotic arm". Measured from the vehicle's
+origin that bound does not keep the arm off its elbow singularity: the arm's mount sits 0.16 m
+from the origin, and with R_max = 0.55 m every arm ran straight (shoulder-wrist 0.300 m, sigma_min
+of its Jacobian 1e-5 to 3e-6) while the group turned around the obstacle, at a vehicle-gripper
+distance of only 0.49 m; there the manipulability's Cholesky of J J^T fails in float32 and the run
+went non-finite. So the workspace force acts on the arm's own extension, the wrist centre's
+distance from the shoulder (:func:`arm_extension`, at most d_3 + d_5 = 0.30 m with the elbow
+straight, 0.258 m at the start): R_max = 0.28 m (the elbow at least ~40 deg from straight), with a
+stiff saturated pull beyond it (k_WS = 2000, f_ws_max = 5: the pull saturates 5 mm past R_max;
+the vehicles' PID lags it by < 1 cm). The arm collision (6.18)-(6.19) keeps its thesis form, on
+the vehicle-gripper distance: R_min = 0.25 m keeps the gripper off the hull (radius 0.105 m) with
+room for the wrist.
 """
 
 from __future__ import annotations
@@ -61,8 +67,8 @@ from .potentials import SwarmParams
 
 __all__ = ["TransportParams", "TransportMission", "TransportPlannerState", "K_VEHICLES", "GRIPPER_B",
            "PLATE_SIZE", "object_plate", "initial_arm_posture", "iauv_pid", "mission_7_3", "transport_params",
-           "object_pose_from_grippers", "object_velocity", "vehicle_velocity", "transport_planner_init",
-           "transport_planner_step", "box_clearance", "transport_summary", "SETTLE_TOLERANCE"]
+           "object_pose_from_grippers", "arm_extension", "object_velocity", "vehicle_velocity",
+           "transport_planner_init", "transport_planner_step", "box_clearance", "transport_summary", "SETTLE_TOLERANCE"]
 
 K_VEHICLES = 4
 # assumed: the gripper's position in the body frame at the start (module doc), m
@@ -98,6 +104,8 @@ class TransportMission:
     object_half: (3,) the object's half extents (a box), m.
     slots: (K, 3) each vehicle's place in the object frame, m.  yaw: (K,) desired yaws, rad.
     R_g: (K, 3, 3), p_g: (K, 3): the grasps (gripper frames in the object frame).
+    b_p_shoulder: (3,) the arm's shoulder (DH frame 1's origin) in the body frame, m.
+    wrist_offset: () the gripper's distance from the wrist centre along its z axis (DH d_n), m.
     """
 
     G0: Array
@@ -111,6 +119,8 @@ class TransportMission:
     yaw: Array
     R_g: Array
     p_g: Array
+    b_p_shoulder: Array
+    wrist_offset: Array
 
 
 @pytree_dataclass
@@ -182,7 +192,7 @@ def transport_params(dtype: Any = None, **overrides: Any) -> TransportParams:
     dtype = dtype or jnp.result_type(float)
     k_obj = overrides.pop("k_obj", 1.0)
     k_slot = overrides.pop("k_slot", 2.0)
-    sw = dict(R_min=0.25, R_max=0.55, k_WS=100.0, f_ws_max=5.0, k_RA=0.05, k_c=1.0, d_c=1.0, k_O=0.5, d_O=1.0,
+    sw = dict(R_min=0.25, R_max=0.28, k_WS=2000.0, f_ws_max=5.0, k_RA=0.05, k_c=1.0, d_c=1.0, k_O=0.5, d_O=1.0,
               k_v=0.2, v_max=0.3, k_ff=1.0)
     sw.update(overrides)
     out = TransportParams(swarm=SwarmParams.create(dtype=dtype, **sw), k_obj=jnp.asarray(k_obj, dtype),
@@ -218,11 +228,17 @@ def mission_7_3(robot: mb.MultibodyParams, arm: _arm.ArmParams, *, obstacle: Any
     slots = qs[:, :3] - q_obj[None, :3]  # object frame = n at the start
     # bounding radius of the group: the farthest hull end (0.175 m beyond the origin) from the centre
     group_r = jnp.max(jnp.linalg.norm(slots, axis=1)) + 0.175
+    a, al, d = np.asarray(arm.a), np.asarray(arm.alpha), np.asarray(arm.d)
+    if a[0] != 0 or a[-1] != 0 or al[-1] != 0:
+        raise ValueError("mission_7_3: the arm-extension measure needs a_1 = a_n = 0 and alpha_n = 0 "
+                         f"(a wrist centre on the gripper's z axis), got a={a}, alpha={al}")
+    b_p_shoulder = np.asarray(arm.b_p_0) + np.asarray(arm.b_R_0) @ np.array([0.0, 0.0, d[0]])
     m = TransportMission(
         G0=q_obj[:3], G_vel=jnp.asarray([0.1, 0.0, 0.0], dtype), quat_obj=q_obj[3:],
         obstacles=jnp.asarray([obstacle], dtype), obstacle_radius=jnp.asarray([obstacle_radius], dtype),
         group_radius=group_r, object_half=jnp.asarray(half, dtype), slots=slots,
-        yaw=jnp.asarray(yaws, dtype), R_g=R_g, p_g=p_g,
+        yaw=jnp.asarray(yaws, dtype), R_g=R_g, p_g=p_g, b_p_shoulder=jnp.asarray(b_p_shoulder, dtype),
+        wrist_offset=jnp.asarray(d[-1], dtype),
     )
     return m, qs
 
@@ -237,6 +253,20 @@ def object_pose_from_grippers(m: TransportMission, T_e: Array) -> tuple[Array, A
     return T_e[:, :3, 3] - jnp.einsum("kij,kj->ki", R_o, m.p_g), R_o
 
 
+def arm_extension(m: TransportMission, qs: Array, T_e: Array) -> Array:
+    """Each arm's extension vector, wrist centre minus shoulder, in n: (K, 3) m.
+
+    qs: (K, 7+n) I-AUV coordinates; T_e: (K, 4, 4) gripper poses in n. The shoulder is DH frame
+    1's origin (fixed on the vehicle), the wrist centre the gripper moved back by d_n along its z
+    axis. Its length is the elbow's reach, |S - W| <= d_3 + d_5 (0.30 m), reached with the elbow
+    straight: the singularity that the workspace bound keeps the arm from (module doc).
+    """
+    R_b = jax.vmap(rotation_matrix_from_quat)(qs[:, 3:7])
+    shoulder = qs[:, :3] + R_b @ m.b_p_shoulder
+    wrist = T_e[:, :3, 3] - m.wrist_offset * T_e[:, :3, 2]
+    return wrist - shoulder
+
+
 def object_velocity(p: TransportParams, m: TransportMission, x_obj: Array, t: Array) -> Array:
     """The object's desired velocity (3,) m/s at its position x_obj (3,) (module doc)."""
     G = m.G0 + m.G_vel * t
@@ -247,19 +277,20 @@ def object_velocity(p: TransportParams, m: TransportMission, x_obj: Array, t: Ar
     return p.swarm.k_ff * m.G_vel + saturate_velocity(p.swarm.k_v * F, p.swarm.v_max)
 
 
-def vehicle_velocity(p: TransportParams, m: TransportMission, x_i: Array, slot_i: Array, x_ee_i: Array, rel_i: Array,
-                     others: Array, v_obj: Array) -> Array:
+def vehicle_velocity(p: TransportParams, m: TransportMission, x_i: Array, slot_i: Array, x_ee_i: Array, ext_i: Array,
+                     rel_i: Array, others: Array, v_obj: Array) -> Array:
     """One vehicle's desired velocity (3,) m/s.
 
     Args:
       x_i: (3,) own position.  slot_i: (3,) its place around the planned object, in n.
-      x_ee_i: (3,) own gripper position.  rel_i: (K, 3) known x_j - x_i.  others: (K,) 1 for j != i.
-      v_obj: (3,) the object's planned velocity.
+      x_ee_i: (3,) own gripper position.  ext_i: (3,) own arm's extension (:func:`arm_extension`).
+      rel_i: (K, 3) known x_j - x_i.  others: (K,) 1 for j != i.  v_obj: (3,) the object's planned velocity.
     """
     sw = p.swarm
     F = pot.attractive_force(x_i - slot_i, p.k_slot)
-    d_ee = x_i - x_ee_i
-    F = F + pot.workspace_force(sw, d_ee) + pot.arm_collision_force(sw, d_ee)
+    # workspace (6.16)-(6.17) on the arm's own extension (shoulder - wrist: the vehicle moves the
+    # shoulder), arm collision (6.18)-(6.19) on the vehicle-gripper distance (module doc)
+    F = F + pot.workspace_force(sw, -ext_i) + pot.arm_collision_force(sw, x_i - x_ee_i)
     F = F + jnp.sum(jax.vmap(lambda d: pot.collision_force(sw, d))(-rel_i) * others[:, None], axis=0)
     F = F + jnp.sum(jax.vmap(lambda c, r: pot.obstacle_force(sw, x_i - c, r))(m.obstacles, m.obstacle_radius), axis=0)
     return v_obj + saturate_velocity(sw.k_v * F, sw.v_max)
@@ -271,12 +302,13 @@ def transport_planner_init(m: TransportMission, eta0: Array) -> TransportPlanner
 
 
 def transport_planner_step(p: TransportParams, m: TransportMission, s: TransportPlannerState, x_obj: Array,
-                           x_v: Array, x_ee: Array, rel: Array, t: Array, dt: Array):
+                           x_v: Array, x_ee: Array, ext: Array, rel: Array, t: Array, dt: Array):
     """One planner tick.
 
     Args:
       x_obj: (3,) the object's (estimated) position.  x_v: (K, 3) vehicle positions.
-      x_ee: (K, 3) gripper positions.  rel: (K, K, 3) known x_j - x_i.  t, dt: () s.
+      x_ee: (K, 3) gripper positions.  ext: (K, 3) arm extensions (:func:`arm_extension`).
+      rel: (K, K, 3) known x_j - x_i.  t, dt: () s.
 
     Returns:
       p_obj_d (3,), v_obj_d (3,), eta_d (K, 6), eta_d_dot (K, 6), next state.
@@ -286,8 +318,8 @@ def transport_planner_step(p: TransportParams, m: TransportMission, s: Transport
     R_o = rotation_matrix_from_quat(m.quat_obj)
     slots = s.p_obj[None, :] + m.slots @ R_o.T
     others = 1.0 - jnp.eye(n, dtype=x_v.dtype)
-    v = jax.vmap(vehicle_velocity, in_axes=(None, None, 0, 0, 0, 0, 0, None))(p, m, x_v, slots, x_ee, rel, others,
-                                                                               v_obj)
+    v = jax.vmap(vehicle_velocity, in_axes=(None, None, 0, 0, 0, 0, 0, 0, None))(p, m, x_v, slots, x_ee, ext, rel,
+                                                                                  others, v_obj)
     eta_d_dot = jnp.concatenate([v, jnp.zeros((n, 3), v.dtype)], axis=1)
     nxt = TransportPlannerState(p_obj=s.p_obj + dt * v_obj, eta_d=s.eta_d + dt * eta_d_dot)
     return s.p_obj, v_obj, s.eta_d, eta_d_dot, nxt
@@ -302,12 +334,13 @@ def box_clearance(centre: Array, R: Array, half: Array, c: Array, r: Array) -> A
 
 
 def transport_summary(p: TransportParams, m: TransportMission, t: Array, q_obj: Array, x_v: Array, x_ee: Array,
-                      psi: Array, tau: Array, dt: Array) -> dict[str, Array]:
+                      psi: Array, tau: Array, dt: Array, arm_ext: Array | None = None) -> dict[str, Array]:
     """Metrics of one §7.3 run.
 
     Args:
       t: (T,) s.  q_obj: (T, 7) object pose.  x_v: (T, K, 3) vehicles.  x_ee: (T, K, 3) grippers.
       psi: (T, K, 6) closed-chain constraint violation [m, rad].  tau: (T-1, K, 6+n) commands.
+      arm_ext: (T, K) optional arm extensions |wrist - shoulder| (:func:`arm_extension`), m.
 
     Returns: final/max object position error to G_d(t) (m), final object attitude error (rad),
       minimum obstacle clearance of the object (box) and of the vehicles (centre to surface), the
@@ -336,4 +369,5 @@ def transport_summary(p: TransportParams, m: TransportMission, t: Array, q_obj: 
         max_drift_position=jnp.max(pot.safe_norm(psi[..., :3])),
         max_drift_rotation=jnp.max(pot.safe_norm(psi[..., 3:])),
         control_effort=jnp.sum(tau * tau) * dt, settling_time=settle, object_error=err,
+        **({} if arm_ext is None else dict(max_arm_extension=jnp.max(arm_ext), min_arm_extension=jnp.min(arm_ext))),
     )

@@ -16,22 +16,37 @@ from hippojax.types import replace
 _VEHICLE_MARGIN = 0.105 + 0.2
 _OBJECT_MARGIN = 0.2
 # grasp drift bound: 1 cm and 0.05 rad (a fifth of the plate's 5 cm thickness, ~3 degrees); the
-# semi-implicit Euler step at dt = 0.02 s with Baumgarte gains 10 1/s (hippojax.sim) gave 4.5 mm
-# and 17.5 mrad at the worst instant, turning around the obstacle (RK4 would give ~1e-6 m)
+# semi-implicit Euler step at dt = 0.02 s with Baumgarte gains 10 1/s (hippojax.sim) gave 0.5 mm
+# and 2.5 mrad at the worst instant, turning around the obstacle (4.5 mm and 17.5 mrad while the
+# arms still ran into their elbow singularity, before the workspace bound acted on the arm's
+# extension; RK4 would give ~1e-6 m)
 _DRIFT_TOLERANCE = (1e-2, 5e-2)
+# the workspace bound is a potential (a soft wall, saturated at f_ws_max) that the vehicles'
+# PID follows with a lag: R_max may be overshot by 1 cm (0.7 cm seen), which keeps 1 cm from
+# the elbow's singularity at d_3 + d_5 = 0.30 m
+_WORKSPACE_OVERSHOOT = 0.01
+_ELBOW_REACH = 0.30
+# float32 against float64 over the whole 70 s run: the object's position to 1 mm (0.11 mm seen;
+# float32 round-off of ~1e-7 relative grows through 3500 steps of a stable closed loop)
+_FLOAT32_TOLERANCE = 1e-3
 DURATION, DT = 70.0, 0.02
+
+
+def _run(dtype):
+    spec = sc.transport_7_3(duration=DURATION, dt=DT, dtype=dtype)
+    s0 = sim.stack([sim.transport_init(spec.world, spec.qs0, spec.key)])
+    _, traj = sim.transport_simulate(spec.world, s0, spec.steps)  # raises NonFiniteError if not finite
+    traj = jax.tree.map(lambda a: a[0], traj)
+    w = spec.world
+    qs, _, q_obj, _ = sim.split_chain_state(traj.x, 4, w.chain.robot.nq, w.chain.robot.nv)
+    m = tr.transport_summary(w.params, w.mission, traj.t, q_obj, qs[..., :3], traj.x_ee, traj.psi, traj.tau, w.dt,
+                             traj.arm_ext)
+    return spec, traj, np.asarray(q_obj), {k: np.asarray(v) for k, v in m.items()}
 
 
 @pytest.fixture(scope="module")
 def run():
-    spec = sc.transport_7_3(duration=DURATION, dt=DT)
-    s0 = sim.stack([sim.transport_init(spec.world, spec.qs0, spec.key)])
-    _, traj = sim.transport_simulate(spec.world, s0, spec.steps)
-    traj = jax.tree.map(lambda a: a[0], traj)
-    w = spec.world
-    qs, _, q_obj, _ = sim.split_chain_state(traj.x, 4, w.chain.robot.nq, w.chain.robot.nv)
-    m = tr.transport_summary(w.params, w.mission, traj.t, q_obj, qs[..., :3], traj.x_ee, traj.psi, traj.tau, w.dt)
-    return spec, traj, np.asarray(q_obj), {k: np.asarray(v) for k, v in m.items()}
+    return _run(jnp.float64)
 
 
 def test_object_passes_the_obstacle_with_clearance(run):
@@ -46,8 +61,23 @@ def test_object_passes_the_obstacle_with_clearance(run):
 def test_end_effectors_stay_in_the_workspace(run):
     spec, _, _, m = run
     sw = spec.world.params.swarm
+    # R_min: the gripper off the hull (vehicle-gripper distance); R_max: the arm's extension
+    # (shoulder to wrist centre), never the elbow's singular straight posture
     assert m["min_ee_distance"] >= float(sw.R_min), m["min_ee_distance"]
-    assert m["max_ee_distance"] <= float(sw.R_max), m["max_ee_distance"]
+    assert m["max_arm_extension"] <= float(sw.R_max) + _WORKSPACE_OVERSHOOT, m["max_arm_extension"]
+    assert m["max_arm_extension"] < _ELBOW_REACH - 0.5 * _WORKSPACE_OVERSHOOT, m["max_arm_extension"]
+
+
+def test_float32_run_is_finite_and_close_to_float64(run):
+    # the GPU benchmark's precision: before the workspace bound acted on the arm's extension the
+    # arms reached their elbow singularity (sigma_min(J) ~ 1e-5), where the manipulability's
+    # Cholesky of J J^T fails in float32, and the run went NaN after 36 s
+    _, traj64, q64, m64 = run
+    spec, traj32, q32, m32 = _run(jnp.float32)
+    assert traj32.x.dtype == jnp.float32
+    dev = np.linalg.norm(q32[:, :3].astype(np.float64) - q64[:, :3], axis=1)
+    assert dev.max() < _FLOAT32_TOLERANCE, dev.max()
+    assert abs(float(m32["max_drift_position"]) - float(m64["max_drift_position"])) < _FLOAT32_TOLERANCE
 
 
 def test_constraint_drift_bounded(run):
