@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-SUITES = ("core", "swarm", "multibody", "log")
+SUITES = ("core", "swarm", "multibody", "log", "viewer")
 _DEFAULT_SIZES = {"cpu": [1, 1000, 10000, 100000], "gpu": [1, 1000, 100000, 1000000]}
 
 

@@ -17,6 +17,7 @@ __all__ = [
     "eta_to_wxyz",
     "ned_to_world",
     "hull_mesh",
+    "hull_mesh_low",
     "unit_cylinder",
     "unit_box",
     "unit_icosphere",
@@ -120,6 +121,32 @@ def hull_mesh(length: float = HULL_LENGTH_M, radius: float = HULL_RADIUS_M) -> t
     parts_v.append(fin)
     parts_f.append(fin_faces)
     return np.concatenate(parts_v).astype(np.float32), np.concatenate(parts_f).astype(np.uint32)
+
+
+def hull_mesh_low(length: float = HULL_LENGTH_M, radius: float = HULL_RADIUS_M) -> tuple[np.ndarray, np.ndarray]:
+    """The hull in 16 triangles, for big swarms: a four-sided body, a pointed nose and the top fin.
+
+    Same frame, size, nose (+x) and fin (-z) as ``hull_mesh`` (108 triangles). A software renderer
+    pays per triangle whatever its size on screen (~2-5 us at 1024x640 with SwiftShader), so 1000
+    detailed hulls cost ~0.3 s a frame and 1000 of these ~40 ms.
+    Returns vertices (14, 3) float32 m and faces (16, 3) uint32, counter-clockwise seen from outside.
+    """
+    x0, x1 = -0.5 * length, 0.3 * length
+    tip = 0.5 * length + 0.35 * radius
+    ring = [(0.0, -radius), (radius, 0.0), (0.0, radius), (-radius, 0.0)]  # (y, z): top, starboard, bottom, port
+    v = [[x0, y, z] for y, z in ring] + [[x1, y, z] for y, z in ring] + [[tip, 0.0, 0.0]]
+    f = []
+    for k in range(4):
+        a, b = k, (k + 1) % 4
+        f += [[a, b, 4 + b], [a, 4 + b, 4 + a]]  # side
+        f.append([4 + a, 4 + b, 8])  # nose
+    f += [[0, 2, 1], [0, 3, 2]]  # tail cap
+    # Fin: a thin wedge on top of the rear (-z in b), two faces so it shows from both sides.
+    w = 0.08 * radius
+    v += [[x0, -w, -radius], [-0.15 * length, -w, -0.8 * radius], [x0, -w, -1.6 * radius],
+          [x0, w, -radius], [-0.15 * length, w, -0.8 * radius]]  # fmt: skip
+    f += [[9, 11, 10], [12, 13, 11]]
+    return np.asarray(v, np.float32), np.asarray(f, np.uint32)
 
 
 def unit_box() -> tuple[np.ndarray, np.ndarray]:

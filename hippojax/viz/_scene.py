@@ -16,7 +16,15 @@ from hippojax.log._record import Body, RunRecord, Sphere
 
 from . import _geometry as g
 
-__all__ = ["SceneRecord", "add_world", "aim_camera", "check_record", "path_segments"]
+__all__ = [
+    "LOW_POLY_HULLS_ABOVE",
+    "SceneRecord",
+    "add_world",
+    "aim_camera",
+    "check_record",
+    "path_segments",
+    "surface_grid",
+]
 
 ROOT = "/ned"
 # Path points kept per vehicle, and segments in all; more would only cost bandwidth.
@@ -30,11 +38,14 @@ PATHS_SHOWN_MAX_VEHICLES = 50
 _INFLUENCE_OPACITY = 0.22
 _OBSTACLE_OPACITY = 0.9
 _BODY_SHAPES = ("cylinder", "box", "sphere")
-# "hulls": batched meshes. "points": each vehicle as a few points along its x axis, tail to nose.
-# viser's batched meshes upload one instance at a time; on a software renderer (SwiftShader) 1000
-# moving hulls render at ~2-4 frames/s, 1000 moving point-vehicles at ~50. Points keep big swarms fluid.
+# "hulls": batched meshes. "points": each vehicle as two points on its x axis, tail in its colour and
+# the nose lighter, so heading still reads. A software renderer (SwiftShader) pays ~2-5 us per point
+# or triangle, whatever its size on screen: 5 points a vehicle cost ~25 ms a frame at 1000 vehicles, 2 ~10.
 VEHICLE_STYLES = ("hulls", "points")
-_POINTS_PER_VEHICLE = 5
+_POINTS_PER_VEHICLE = 2
+# Above this many vehicles the hulls are drawn in 16 triangles each (``hull_mesh_low``), not 108,
+# with toon shading. The GUI says so ("Large swarm" note).
+LOW_POLY_HULLS_ABOVE = 200
 
 
 def check_record(rec: RunRecord, where: str = "record") -> None:
@@ -112,7 +123,8 @@ class SceneRecord:
         scene = server.scene
         base = f"{ROOT}/run"
         eta0 = rec.eta[0]
-        hv, hf = g.hull_mesh()
+        self.low_poly = rec.n_vehicles > LOW_POLY_HULLS_ABOVE
+        hv, hf = g.hull_mesh_low() if self.low_poly else g.hull_mesh()
         self.vehicles = scene.add_batched_meshes_simple(
             f"{base}/vehicles",
             hv,
@@ -124,11 +136,13 @@ class SceneRecord:
             cast_shadow=False,
             receive_shadow=False,
             visible=vehicle_style == "hulls",
+            # Big swarms: toon shading (no environment-map lighting per pixel), ~1.5x faster in software.
+            material="toon3" if self.low_poly else "standard",
         )
         self.vehicle_points = scene.add_point_cloud(
             f"{base}/vehicle_points",
             _vehicle_points(eta0),
-            colors=np.repeat(self.colors, _POINTS_PER_VEHICLE, axis=0),
+            colors=_point_colors(self.colors),
             point_size=2.0 * g.HULL_RADIUS_M,
             point_shape="circle",
             precision="float32",
@@ -264,6 +278,13 @@ class SceneRecord:
                 h.remove()
 
 
+def _point_colors(colors: np.ndarray) -> np.ndarray:
+    """(N * K, 3) uint8: each vehicle's colour from tail to nose, the nose blended halfway to white."""
+    w = np.linspace(0.0, 0.5, _POINTS_PER_VEHICLE)[None, :, None]
+    c = colors[:, None, :].astype(np.float64) * (1 - w) + 255.0 * w
+    return c.round().astype(np.uint8).reshape(-1, 3)
+
+
 def _vehicle_points(eta: np.ndarray) -> np.ndarray:
     """(N * K, 3) float32 points in n: K per vehicle, evenly along its body x axis over the hull length."""
     q = g.eta_to_wxyz(eta)
@@ -297,6 +318,10 @@ def _safe(kind: str) -> str:
 def add_world(server) -> None:
     """The root that makes NED read the right way up, with labelled N/E/D axes at the origin."""
     scene = server.scene
+    # No shadows: nothing here casts one (every mesh is cast_shadow=False), yet the default light's
+    # cascaded shadow maps were still rendered and sampled every frame; on a software renderer that
+    # more than doubled the cost of a frame with the grid in view.
+    scene.configure_default_lights(enabled=True, cast_shadow=False)
     scene.add_frame(ROOT, show_axes=False, wxyz=g.NED_ROOT_WXYZ)
     scene.add_frame(f"{ROOT}/axes", axes_length=0.5, axes_radius=0.01)
     for name, p in (("N", (0.6, 0.0, 0.0)), ("E", (0.0, 0.6, 0.0)), ("D", (0.0, 0.0, 0.6))):
@@ -318,13 +343,25 @@ def aim_camera(server, scene: SceneRecord) -> None:
     cam.far = max(1000.0, 20.0 * span)
     size = float(np.ceil(1.2 * span))
     cell = max(0.5, float(10 ** np.floor(np.log10(size / 4))))
-    server.scene.add_grid(
-        f"{ROOT}/surface",
-        width=size,
-        height=size,
-        cell_size=cell,
-        section_size=5 * cell,
-        fade_distance=10.0 * size,
-        position=(float(center[0]), float(center[1]), 0.0),
-        plane="xy",
-    )
+    pts, cols = surface_grid(center[:2], size, cell)
+    # Thin screen-space lines, not viser's add_grid: its full-plane grid shader cost the software
+    # (SwiftShader) renderer ~25 ms a frame at 1024x640, about as much as the whole rest of a frame.
+    server.scene.add_line_segments(f"{ROOT}/surface", pts, cols, thickness=1.0, thickness_units="screen")
+
+
+def surface_grid(center_xy: np.ndarray, size: float, cell: float) -> tuple[np.ndarray, np.ndarray]:
+    """The sea surface (z = 0 in n) as a square grid of line segments centred on ``center_xy`` (2,) m.
+
+    Every 5th line is darker (a section line). Returns points (S, 2, 3) float32 m and colors (S, 2, 3) uint8.
+    """
+    n = max(1, int(np.ceil(size / cell / 2)))
+    ticks = np.arange(-n, n + 1)
+    half = n * cell
+    cx, cy = float(center_xy[0]), float(center_xy[1])
+    segs, cols = [], []
+    for k in ticks:
+        c = (150, 150, 160) if k % 5 == 0 else (205, 205, 212)
+        segs.append([[cx + k * cell, cy - half, 0.0], [cx + k * cell, cy + half, 0.0]])
+        segs.append([[cx - half, cy + k * cell, 0.0], [cx + half, cy + k * cell, 0.0]])
+        cols += [[c, c], [c, c]]
+    return np.asarray(segs, np.float32), np.asarray(cols, np.uint8)

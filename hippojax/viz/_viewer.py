@@ -22,14 +22,29 @@ import numpy as np
 from hippojax.log._record import RunRecord
 
 from ._quiet import quiet
-from ._scene import PATHS_SHOWN_MAX_VEHICLES, VEHICLE_STYLES, SceneRecord, add_world, aim_camera, check_record
+from ._scene import (
+    LOW_POLY_HULLS_ABOVE,
+    PATHS_SHOWN_MAX_VEHICLES,
+    VEHICLE_STYLES,
+    SceneRecord,
+    add_world,
+    aim_camera,
+    check_record,
+)
 
 __all__ = ["Viewer", "serve", "as_records"]
 
 _log = logging.getLogger(__name__)
 
-# Playback ticks at most this often; a tick sends one frame when the index changed.
+# Playback ticks at most this often; a tick sends one frame of poses when the index changed.
 _TICK_HZ = 60.0
+# Above LARGE_SWARM vehicles: poses go out at most 30 times a second (what a software renderer can
+# draw; decoding frames it cannot show only steals its CPU), and hulls are low-poly (_scene).
+LARGE_SWARM = LOW_POLY_HULLS_ABOVE
+_TICK_HZ_LARGE = 30.0
+# While playing, the time slider and the clock follow at this rate, not every frame: each GUI update
+# re-renders React panels in the page (~2-5 ms of its main thread on a slow CPU).
+_GUI_FOLLOW_HZ = 4.0
 # Plots keep at most this many samples per series (uPlot stays smooth well beyond).
 _PLOT_POINTS = 2000
 # Vehicle pickers become a slider past this many vehicles (a 1000-entry dropdown is unusable).
@@ -295,6 +310,7 @@ class Viewer:
                 "Paths", initial_value=self.record.n_vehicles <= PATHS_SHOWN_MAX_VEHICLES
             )
             self._gui_style = gui.add_dropdown("Vehicles as", options=VEHICLE_STYLES, initial_value=self._initial_style)
+            self._gui_large = gui.add_markdown("", visible=False)
             self._gui_kinds: dict[str, object] = {}
             self._gui_show_folder = gui.add_folder("Spheres")
         with gui.add_folder("Plots"):
@@ -304,7 +320,12 @@ class Viewer:
 
         @self._gui_time.on_update
         def _(_) -> None:
-            self._show(int(self._gui_time.value))
+            with self._lock:
+                i = int(self._gui_time.value)
+                if self._scene is not None and i == self._scene.index:
+                    self._gui_clock.content = f"t = {self._rel_s(i):.3f} s"  # playback drew it; the slider caught up
+                    return
+                self._show(i)
 
         @self._gui_playing.on_update
         def _(_) -> None:
@@ -312,6 +333,8 @@ class Viewer:
                 self._play_t = self._rel_s(self.time_index)
                 if self._gui_playing.value and self.time_index >= self.record.n_steps - 1:
                     self._play_t = 0.0  # play from the start once at the end
+                if not self._gui_playing.value and self._gui_time.value != self.time_index:
+                    self._gui_time.value = self.time_index  # paused: the slider shows where playback stopped
 
         @self._gui_style.on_update
         def _(_) -> None:
@@ -324,12 +347,13 @@ class Viewer:
             if self._scene is not None:
                 self._scene.set_paths_visible(self._gui_paths.value)
 
-    def _show(self, i: int) -> None:
+    def _show(self, i: int, *, gui: bool = True) -> None:
         with self._lock:
             if self._scene is None:
                 return
             self._scene.show(i)
-            self._gui_clock.content = f"t = {self._rel_s(self._scene.index):.3f} s"
+            if gui:
+                self._gui_clock.content = f"t = {self._rel_s(self._scene.index):.3f} s"
 
     def _load_scenario(self, k: int, *, index: int = 0, reset_camera: bool = False) -> None:
         with self._lock, self.server.atomic():
@@ -347,6 +371,8 @@ class Viewer:
             self._play_t = self._rel_s(i)
             self._rebuild_kind_toggles()
             self._rebuild_plots()
+            self._gui_large.content = large_swarm_note(rec.n_vehicles)
+            self._gui_large.visible = rec.n_vehicles > LARGE_SWARM
             if self._gui_time.value != i:
                 self._gui_time.value = i
             self._show(i)
@@ -443,9 +469,9 @@ class Viewer:
                 ]
 
     def _play_loop(self) -> None:
-        period = 1.0 / _TICK_HZ
         last = time.perf_counter()
-        while not self._closed.wait(period):
+        last_gui = 0.0
+        while not self._closed.wait(1.0 / self._tick_hz()):
             now = time.perf_counter()
             dt, last = now - last, now
             if not self._gui_playing.value:
@@ -461,10 +487,26 @@ class Viewer:
                         else:
                             self._play_t = float(rel[-1])
                     i = int(np.searchsorted(rel, self._play_t, side="right") - 1)
-                    if i != self._gui_time.value:
-                        self._gui_time.value = i
+                    if i != self.time_index:
+                        self._show(i, gui=False)  # poses now; the slider and clock follow below
+                    if now - last_gui >= 1.0 / _GUI_FOLLOW_HZ and self._gui_time.value != self.time_index:
+                        last_gui = now
+                        self._gui_time.value = self.time_index
+                        self._gui_clock.content = f"t = {self._rel_s(self.time_index):.3f} s"
             except Exception:  # never let a bad frame kill the player thread
                 _log.exception("playback tick failed")
+
+    def _tick_hz(self) -> float:
+        return _TICK_HZ_LARGE if self.record.n_vehicles > LARGE_SWARM else _TICK_HZ
+
+
+def large_swarm_note(n_vehicles: int) -> str:
+    """The GUI's note on what the viewer trims for a big swarm, so nobody mistakes it for the data."""
+    return (
+        f"*Large swarm ({n_vehicles} > {LARGE_SWARM} vehicles), drawn for speed:* hulls in 16 triangles, "
+        f"toon-shaded; points: 2 a vehicle (nose lighter); paths off above {PATHS_SHOWN_MAX_VEHICLES} "
+        f"(the box shows them); poses sent {_TICK_HZ_LARGE:.0f}/s, slider {_GUI_FOLLOW_HZ:.0f}/s while playing."
+    )
 
 
 def _nearest_speed(speed: float) -> str:

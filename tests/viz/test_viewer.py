@@ -22,6 +22,7 @@ from hippojax.log import McapLogWriter, write_run
 from hippojax.log._record import Body, RunRecord, Sphere
 from hippojax.viz import Viewer, cli, eta_to_wxyz, export_static, ned_to_world
 from hippojax.viz import _geometry as g
+from hippojax.viz._scene import surface_grid
 
 ROOT = Path(__file__).resolve().parents[2]
 # Poses travel as float32 to the browser: ~1e-7 relative on metres-scale values.
@@ -88,6 +89,29 @@ def test_meshes_are_closed_and_outward(mesh, volume, rtol):
     np.testing.assert_allclose(_signed_volume(v, f), volume, rtol=rtol)
 
 
+def test_low_poly_hull_matches_the_full_hull():
+    v, f = g.hull_mesh_low()
+    fv, _ = g.hull_mesh()
+    assert len(f) == 16 and f.max() < len(v)  # a few dozen triangles at most: the point of it
+    # The body (all but the two fin faces) is closed and outward: four-sided prism 2 R^2 x 0.8 L,
+    # plus the nose pyramid 2 R^2 x (0.2 L + 0.35 R) / 3.
+    L, R = g.HULL_LENGTH_M, g.HULL_RADIUS_M
+    np.testing.assert_allclose(_signed_volume(v, f[:14]), 2 * R**2 * (0.8 * L + (0.2 * L + 0.35 * R) / 3), rtol=1e-5)
+    # Same length, nose (+x) and fin on top (-z in b) as the full hull, so heading and roll read alike.
+    np.testing.assert_allclose([v[:, 0].min(), v[:, 0].max()], [fv[:, 0].min(), fv[:, 0].max()], atol=1e-6)
+    assert v[:, 2].min() < -1.5 * R and fv[:, 2].min() < -1.5 * R
+    assert v[np.argmin(v[:, 2]), 0] < 0  # the fin is at the rear
+
+
+def test_surface_grid_lies_on_the_surface():
+    pts, cols = surface_grid(np.array([3.0, -2.0]), 10.0, 1.0)
+    assert pts.shape[1:] == (2, 3) and cols.shape == pts.shape and cols.dtype == np.uint8
+    np.testing.assert_allclose(pts[..., 2], 0.0)  # z = 0 in n: the sea surface
+    np.testing.assert_allclose([pts[..., 0].min(), pts[..., 0].max()], [-2.0, 8.0])
+    np.testing.assert_allclose([pts[..., 1].min(), pts[..., 1].max()], [-7.0, 3.0])
+    assert len(pts) == 2 * 11  # 11 lines each way, 1 m apart
+
+
 @pytest.fixture
 def viewer():
     v = Viewer([transport_record(seed=0), transport_record(n_vehicles=3, seed=2)])
@@ -140,6 +164,14 @@ def test_auto_style_picks_points_for_big_swarms():
         assert big.vehicle_style == "points" and small.vehicle_style == "hulls"
         assert not big._gui_paths.value and small._gui_paths.value  # paths start hidden for big swarms too
         assert not big._gui_show_folder.visible and small._gui_show_folder.visible  # no spheres, no box
+        # The large-swarm policy is applied and said in the GUI; small runs keep the detailed hull.
+        assert big._scene.low_poly and not small._scene.low_poly
+        assert big._gui_large.visible and not small._gui_large.visible
+        assert "300 > 200" in big._gui_large.content and "16 triangles" in big._gui_large.content
+        assert big._tick_hz() == 30.0 and small._tick_hz() == 60.0
+        assert len(big._scene.vehicle_points.points) == 2 * 300
+        c = big._scene.vehicle_points.colors.reshape(300, 2, 3).astype(int)
+        assert (c[:, 1] >= c[:, 0]).all() and (c[:, 1] > c[:, 0]).any()  # the nose is the lighter point
 
 
 def test_scenarios_switch_with_their_vehicle_counts(viewer):
@@ -161,6 +193,7 @@ def test_play_advances_at_the_chosen_speed(viewer):
     assert 25 <= i <= 60, i
     time.sleep(0.3)
     assert viewer.time_index == i
+    assert viewer._gui_time.value == i  # the slider, which follows playback at a few Hz, shows where it stopped
 
 
 def test_binds_localhost_on_a_free_port_and_close_frees_it():
