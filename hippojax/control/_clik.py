@@ -119,7 +119,9 @@ class ClikParams:
         10 rad/s, critically damped (kp = 100, kd = 20; kd dt = 0.2 at dt = 0.01 s); a 0.05 rad
         anti-windup band. Stiffer arms (kp = 400, K = 2, band 0.2) fought each other through the
         object: 2.5x the grasp drift and 7x the joint speeds. DLS damping 2 cm, small against the
-        0.41 m reach; 5 N m servos."""
+        0.41 m reach; 5 N m servos. k0 = 0.5 leaves the null-space motion negligible on this arm
+        (|N dw/dq| ~ 1e-4 at ordinary postures: ~5e-5 rad/s of swivel); for singularity avoidance
+        use k0 ~ 300 (tests/multibody/test_clik.py). The default keeps the tuned §7.3 transport."""
         dtype = dtype or jnp.result_type(float)
         n = arm.n
         vals = dict(K_p=K_p, K_o=K_o, damping=damping, k0=k0, q_band=q_band, dt=dt)
