@@ -14,10 +14,11 @@ no two closer than 1.5 m (above the collision bound d_c = 1 m).
   G_d (a symmetric configuration). Every force then lies on that line, so the swarm settles
   into a line equilibrium of the potential and never forms the polygon.
 
-The vehicle is FeelHippo-like (thesis §1.3: 25 kg, I = diag(0.6832, 0.5707, 1.1413) kg m^2,
-1 % positively buoyant, 4 thrusters, controlled DOFs x y z yaw). Until the project's
-``hippojax.vehicles.feelhippo()`` is used here, :func:`feelhippo_like` builds it with
-``VehicleParams.from_fossen``; each assumed value says why.
+The vehicle is the project's FeelHippo, ``hippojax.vehicles.feelhippo()`` (thesis §1.3: 25 kg,
+I = diag(0.6832, 0.5707, 1.1413) kg m^2, 1 % positively buoyant, 4 thrusters of +-6 N, controlled
+DOFs x y z yaw; every other value with its source in ``vehicles/feelhippo.toml``).
+:func:`feelhippo_like`, the stand-in these scenarios used before (more damping, +-20 N
+thrusters), stays for the controller tests that were tuned on it.
 """
 
 from __future__ import annotations
@@ -55,7 +56,7 @@ LINE_SYMMETRIC = np.array([[x, 0.0, 5.0, 0.0, 0.0, 0.0] for x in (-3.0, -1.5, 0.
 
 
 def feelhippo_like(dtype: Any = None) -> VehicleParams:
-    """FeelHippo-like Fossen model (module doc)."""
+    """FeelHippo-like Fossen model, the stand-in used before ``hippojax.vehicles.feelhippo()`` (module doc)."""
     dtype = dtype or jnp.result_type(float)
     c30, s30 = np.cos(np.pi / 6), np.sin(np.pi / 6)
     thr = ThrusterParams.create(
@@ -86,7 +87,7 @@ def feelhippo_like(dtype: Any = None) -> VehicleParams:
 
 
 def feelhippo_controller(vehicle: VehicleParams, dt: float, dtype: Any = None, **gains: Any) -> ctl.ControllerParams:
-    """4-DOF PID + allocation tuned for :func:`feelhippo_like`.
+    """4-DOF PID + allocation for a FeelHippo model (``hippojax.vehicles.feelhippo()`` in the scenarios).
 
     Gains (assumed: second-order design on each DOF with the rigid + added inertia m*, natural
     frequency 1.2 rad/s, damping about 1): kp = m* w^2, kd = 2 m* w - D_lin, ki = kp / 10.
@@ -144,7 +145,9 @@ def _build(name: str, mission: Mission, eta0: np.ndarray, duration: float, dt: f
     from hippojax.sim import World  # sim composes swarm; import lazily to keep swarm below sim
 
     dtype = dtype or jnp.result_type(float)
-    vehicle = feelhippo_like(dtype)
+    from hippojax import vehicles
+
+    vehicle = vehicles.feelhippo(dtype)
     world = World(vehicle=vehicle, control=feelhippo_controller(vehicle, dt, dtype),
                   swarm=swarm if swarm is not None else SwarmParams.create(dtype=dtype), mission=mission,
                   comms=comms_setting(comms, dt, dtype), dt=jnp.asarray(dt, dtype))
