@@ -39,11 +39,12 @@ are MuJoCo's (soft constraints, solved inside ``mjx.step``); hippojax's hydrodyn
 enter through ``qfrc_applied`` with the lagged acceleration, which now includes the contact
 accelerations. :func:`hydro_qfrc` is that force for one state, so the same forces can drive
 the MuJoCo C engine (``mj_step``) on the same MJCF (:func:`system_mjcf`) as an oracle for
-the contact path (tests/multibody/test_mjx_backend.py: settling on the seabed and the
-gripper's contact force, on the C engine). Not yet measured: MJX's contact rollouts against
-the C engine's. On a 2-core CPU the contact ``mjx.step`` (16 body geoms on one plane)
-compiled in ~130 s and then ran at seconds per step, too slow for CI there; run that
-comparison on a GPU.
+the contact path (tests/multibody/test_mjx_backend.py). Measured there (float64, Euler,
+dt = 4 ms): a 3 % heavy I-AUV settles on the seabed with ~2e-5 m penetration, and after 2 s MJX
+and the C engine agree to ~1e-9 m in height and ~5e-9 in the attitude quaternion (not
+round-off: the two contact pipelines differ; both solvers converge on the same resting
+contacts). On a 2-core CPU the contact ``mjx.step`` compiles in ~1.5 min and runs at
+0.1-0.3 s a step, so that comparison is a slow test; the C-engine tests are the fast path.
 
 ``mujoco`` and ``mujoco.mjx`` are imported inside the functions, so ``import hippojax``
 stays light.

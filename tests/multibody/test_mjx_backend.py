@@ -235,6 +235,8 @@ def test_heavy_iauv_settles_on_the_seabed(settled_c):
     assert abs(total - net) < 0.1 * net, (total, net)
     # only the seabed is ever in contact (no body-body contacts)
     assert all("seabed" in names for names, _, _ in contacts)
+    print(f"settled: z {d.qpos[2]:.5f} m, penetration {max(p for _, _, p in contacts):.2e} m, "
+          f"contact force {total:.3f} N vs net weight {net:.3f} N, |qvel| {speed[-1]:.2e}")
 
 
 def test_gripper_touching_the_seabed_feels_a_contact_force(setup):
@@ -251,3 +253,44 @@ def test_gripper_touching_the_seabed_feels_a_contact_force(setup):
     m, d, _ = _run_c(mp, robot, q_arm, depth, 150, wrench=(0.0, 0.0, 5.0, 0.0, 0.0, 0.0))
     forces = [f for names, f, _ in _contact_normal_forces(m, d) if "gripper" in names]
     assert forces and sum(forces) > 1.0, forces
+    print(f"gripper contact normal force {sum(forces):.3f} N")
+
+
+# MJX vs MuJoCo C on the same contact MJCF, driven by the same hydro_qfrc, after the 2 s settle
+# (float64): measured |dz| = 1.3e-9 m and |dquat| = 5.2e-9 (both engines' Newton solvers converge
+# on the same resting contact set). Not round-off (different contact pipelines, float
+# summation orders); asserted at 1e-5 m and 1e-5, far below any physical difference
+_BACKEND_Z_TOL = 1e-5
+_BACKEND_QUAT_TOL = 1e-5
+
+
+@pytest.mark.slow
+def test_mjx_settles_like_mujoco_c(setup, settled_c):
+    # slow: the contact mjx.step compiles in ~1.5 min on a 2-core CPU and runs at ~0.1-0.3 s a
+    # step there; the C-engine settling test above covers the same MJCF and applied forces fast
+    robot = setup[0]
+    mp = _heavy(robot)
+    _, d_c, _ = settled_c
+    system = mxb.MjxIAUV.create(mp, robot.vehicle, robot.arm, _CONTACT_DT, integrator="Euler", contact=True,
+                                seabed_depth=_SEABED)
+    hold = _arm_hold(mp, jnp.asarray(_KEEL))
+    x0 = jnp.concatenate([jnp.zeros(3), jnp.asarray([1.0, 0, 0, 0]), jnp.asarray(_KEEL), jnp.zeros(13)])
+
+    def run(system, x0):
+        d0, a0 = mxb.mjx_init(system, x0, hold(x0))
+
+        def body(c, _):
+            d, a, x = c
+            d1, a1, x1 = mxb.mjx_step(system, d, a, hold(x))
+            return (d1, a1, x1), jnp.max(jnp.abs(d1.qvel))
+
+        (d, _, x), speed = jax.lax.scan(body, (d0, a0, x0), None, length=500)
+        return d.qpos, speed
+
+    with jax.numpy_rank_promotion("allow"), jax.numpy_dtype_promotion("standard"):
+        qpos, speed = jax.jit(run)(system, x0)
+    qpos, speed = np.asarray(qpos), np.asarray(speed)
+    assert speed[-50:].max() < _REST_SPEED, speed[-50:].max()
+    assert abs(qpos[2] - d_c.qpos[2]) < _BACKEND_Z_TOL, (qpos[2], d_c.qpos[2])
+    assert np.abs(qpos[3:7] - d_c.qpos[3:7]).max() < _BACKEND_QUAT_TOL, (qpos[3:7], d_c.qpos[3:7])
+    print(f"MJX vs C after 2 s: dz {qpos[2] - d_c.qpos[2]:.3e} m, dquat {np.abs(qpos[3:7] - d_c.qpos[3:7]).max():.3e}")
