@@ -13,11 +13,22 @@ setting :meth:`CommsParams.perfect`. The model (a fixed-shape, jittable state ma
   processing); the past true positions live in a ring buffer of ``history`` steps (static),
   the delay is rounded to whole steps and clamped to the buffer. The time of flight itself
   (ms) is far below a step and is not added to the delay.
-* dropout: each (receiver, sender) message of a slot is lost with probability ``dropout``;
-  the receiver keeps its last knowledge.
+* messages: one per sender per slot, sent at the slot's first step (with ``slot_s = 0``, one
+  every step). Its range noise, USBL noise and dropout are drawn once for that message: the
+  receiver does not re-measure during the slot, so noise is not averaged away by the control
+  loop's rate.
+* dropout: each (receiver, sender) message is lost with probability ``dropout``; the receiver
+  keeps its last knowledge.
 * knowledge: vehicle i estimates x_j - x_i as range_ij * unit(p_j - p_i), the range from the
   modem and the direction from the relayed USBL fixes (thesis §6.2.1: modulus from the
   modem, direction from the supervisor), both from the same (delayed) ping.
+* dead reckoning (``dead_reckoning = 1``, off by default): each message also carries the
+  sender's velocity at the ping (the supervisor's USBL track: here its position history
+  differenced over one step) and the ping's timestamp; the receiver extrapolates the sender to
+  now, x_j(t) ~ x_j(t_m) + v_j(t_m) (t - t_m), and subtracts its own displacement since t_m
+  (its own navigation is exact): rel = rel_m + v_j(t_m) (t - t_m) - (x_i(t) - x_i(t_m)). Without
+  it a 1 s delay lets closing vehicles come closer than d_c by about their closing speed x 1 s
+  (0.72 m in §7.1 against d_c = 1 m).
 
 Randomness only from the explicit key in the state.
 """
@@ -41,7 +52,8 @@ SOUND_SPEED = 1500.0  # m/s, nominal in sea water (thesis §6.2: ranges from mod
 @pytree_dataclass
 class CommsParams:
     """delay_s, dropout (probability), range_sigma (m), usbl_sigma (m), slot_s (s), sound_speed
-    (m/s): () arrays. history (static): ring-buffer length in steps (>= delay/dt + 1)."""
+    (m/s), dead_reckoning (0 off, 1 on; a float leaf so that switching it does not recompile):
+    () arrays. history (static): ring-buffer length in steps (>= delay/dt + 2)."""
 
     delay_s: Array
     dropout: Array
@@ -49,14 +61,18 @@ class CommsParams:
     usbl_sigma: Array
     slot_s: Array
     sound_speed: Array
+    dead_reckoning: Array
     history: int = static(1)
 
     @classmethod
     def create(cls, *, delay_s: Any = 0.0, dropout: Any = 0.0, range_sigma: Any = 0.0, usbl_sigma: Any = 0.0,
-               slot_s: Any = 0.0, sound_speed: Any = SOUND_SPEED, history: int = 1, dtype: Any = None) -> CommsParams:
+               slot_s: Any = 0.0, sound_speed: Any = SOUND_SPEED, dead_reckoning: Any = 0.0, history: int = 1,
+               dtype: Any = None) -> CommsParams:
         dtype = dtype or jnp.result_type(float)
+        if float(dead_reckoning) not in (0.0, 1.0):
+            raise ValueError(f"CommsParams.dead_reckoning must be 0 or 1, got {dead_reckoning!r}")
         vals = dict(delay_s=delay_s, dropout=dropout, range_sigma=range_sigma, usbl_sigma=usbl_sigma, slot_s=slot_s,
-                    sound_speed=sound_speed)
+                    sound_speed=sound_speed, dead_reckoning=dead_reckoning)
         for k, v in vals.items():
             if float(v) < 0:
                 raise ValueError(f"CommsParams.{k} must be >= 0, got {v!r}")
@@ -80,7 +96,9 @@ class CommsParams:
 class CommsState:
     """hist: (H, N, 3) past true positions (ring buffer), head: () int32 index of the newest,
     step: () int32 steps since start, rel_dir: (N, N, 3) last known unit(p_j - p_i),
-    rel_range: (N, N) last known range, m, age: (N, N) steps since that knowledge, key."""
+    rel_range: (N, N) last known range, m, age: (N, N) steps since that knowledge's ping,
+    own_then: (N, N, 3) receiver i's position at the ping of j's last message, m,
+    vel_then: (N, N, 3) j's velocity in that message, m/s (n), key."""
 
     hist: Array
     head: Array
@@ -88,6 +106,8 @@ class CommsState:
     rel_dir: Array
     rel_range: Array
     age: Array
+    own_then: Array
+    vel_then: Array
     key: Array
 
 
@@ -105,7 +125,8 @@ def comms_init(params: CommsParams, x: Array, key: Array) -> CommsState:
     u, r = _geometry(x)
     zero = jnp.zeros((), jnp.int32)
     return CommsState(hist=hist, head=zero, step=zero, rel_dir=u, rel_range=r,
-                      age=jnp.zeros((n, n), jnp.int32), key=key)
+                      age=jnp.zeros((n, n), jnp.int32), own_then=jnp.broadcast_to(x[:, None, :], (n, n, 3)),
+                      vel_then=jnp.zeros((n, n, 3), x.dtype), key=key)
 
 
 def comms_step(params: CommsParams, state: CommsState, x: Array, dt: Array) -> tuple[Array, CommsState]:
@@ -124,13 +145,20 @@ def comms_step(params: CommsParams, state: CommsState, x: Array, dt: Array) -> t
     hist = state.hist.at[head].set(x)
     k_delay = jnp.clip(jnp.round(params.delay_s / dt).astype(jnp.int32), 0, H - 1)
     x_then = hist[(head - k_delay) % H]
+    # the sender's velocity at the ping, from the track (one step back; at rest before the start)
+    k_prev = jnp.minimum(k_delay + 1, jnp.minimum(state.step + 1, H - 1))
+    v_then = (x_then - hist[(head - k_prev) % H]) / dt * (k_prev > k_delay).astype(dtype)
 
     key, k_drop, k_range, k_usbl = jax.random.split(state.key, 4)
-    # TDMA: which sender pings in this step's slot (every sender when slot_s = 0).
+    # TDMA: which sender pings in this step's slot (every sender when slot_s = 0), once per slot.
     t = state.step.astype(dtype) * dt
-    slot = jnp.floor(t / jnp.where(params.slot_s > 0, params.slot_s, 1.0)).astype(jnp.int32) % n
+    slot_len = jnp.where(params.slot_s > 0, params.slot_s, 1.0)
+    slot_abs = jnp.floor(t / slot_len).astype(jnp.int32)
+    prev_abs = jnp.floor((t - dt) / slot_len).astype(jnp.int32)
+    slot = slot_abs % n
+    new_slot = (params.slot_s <= 0) | (state.step == 0) | (slot_abs != prev_abs)
     senders = jnp.arange(n, dtype=jnp.int32)
-    pinging = (params.slot_s <= 0) | (senders == slot)  # (N,)
+    pinging = new_slot & ((params.slot_s <= 0) | (senders == slot))  # (N,)
     kept = jax.random.uniform(k_drop, (n, n), dtype) >= params.dropout
     received = pinging[None, :] & kept  # (receiver i, sender j)
 
@@ -144,8 +172,13 @@ def comms_step(params: CommsParams, state: CommsState, x: Array, dt: Array) -> t
     rel_dir = jnp.where(received[..., None], u, state.rel_dir)
     rel_range = jnp.where(received, r_meas, state.rel_range)
     age = jnp.where(received, k_delay, state.age + 1)
+    own_then = jnp.where(received[..., None], x_then[:, None, :], state.own_then)
+    vel_then = jnp.where(received[..., None], v_then[None, :, :], state.vel_then)
     eye = jnp.eye(n, dtype=dtype)
-    rel = rel_dir * (rel_range * (1.0 - eye))[..., None]
+    off = (1.0 - eye)[..., None]
+    # dead reckoning (module doc): the sender moved on at its last velocity, the receiver by its own track
+    dr = vel_then * (age.astype(dtype) * dt)[..., None] - (x[:, None, :] - own_then)
+    rel = (rel_dir * rel_range[..., None] + params.dead_reckoning * dr) * off
     nxt = CommsState(hist=hist, head=head, step=state.step + 1, rel_dir=rel_dir, rel_range=rel_range, age=age,
-                     key=key)
+                     own_then=own_then, vel_then=vel_then, key=key)
     return rel, nxt

@@ -118,7 +118,8 @@ def mission_7_2(dtype: Any = None) -> Mission:
 # The four comms settings of issue 4 (each isolates one effect) and a TDMA one.
 COMMS_SETTINGS = {
     "perfect": dict(),
-    "delay 1 s": dict(delay_s=1.0),
+    "delay 1 s": dict(delay_s=1.0, dead_reckoning=1.0),  # a modem scheme extrapolates its stale fixes
+    "delay 1 s, no dead reckoning": dict(delay_s=1.0),
     "dropout 20 %": dict(dropout=0.2),
     "range noise 0.5 m": dict(range_sigma=0.5),
     "TDMA 0.4 s slots": dict(slot_s=0.4),
@@ -127,7 +128,8 @@ COMMS_SETTINGS = {
 
 def comms_setting(name: str, dt: float, dtype: Any = None) -> CommsParams:
     """One of :data:`COMMS_SETTINGS`; the ring buffer holds 1.5 s of history (fixed, so all
-    settings share one compiled rollout)."""
+    settings share one compiled rollout). "delay 1 s" extrapolates the delayed fixes by dead
+    reckoning (:mod:`hippojax.swarm.comms`); "delay 1 s, no dead reckoning" uses them as they come."""
     if name not in COMMS_SETTINGS:
         raise KeyError(f"unknown comms setting {name!r}; choose from {sorted(COMMS_SETTINGS)}")
     return CommsParams.create(**COMMS_SETTINGS[name], history=int(round(1.5 / dt)) + 1, dtype=dtype)

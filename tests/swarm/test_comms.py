@@ -75,3 +75,32 @@ def test_validation_names_the_field():
         cm.CommsParams.create(dropout=1.5)
     with pytest.raises(ValueError, match="history"):
         cm.CommsParams.create(history=0)
+
+
+def test_dead_reckoning_recovers_the_present_under_delay(step):
+    # constant velocities: the delayed fix extrapolated by its velocity, minus the receiver's own
+    # displacement since the ping, is exactly x_j(t) - x_i(t) (round-off only)
+    V = jnp.asarray([[0.1, 0.0, 0.0], [-0.2, 0.1, 0.0], [0.0, 0.3, -0.1], [0.05, 0.05, 0.05]])
+    for dr, exact in ((1.0, True), (0.0, False)):
+        p = cm.CommsParams.create(delay_s=0.3, history=6, dead_reckoning=dr)
+        s = cm.comms_init(p, X, jax.random.key(0))
+        for k in range(1, 10):
+            x = X + V * (k * float(DT))
+            rel, s = step(p, s, x, DT)
+        err = np.abs(np.asarray(rel) - _truth(x)).max()
+        assert (err < 1e-12) if exact else (err > 0.05), (dr, err)
+
+
+def test_one_message_per_tdma_slot(step):
+    # slot 0.4 s = 4 steps: sender 0's range is measured once, at the slot's first step, and its
+    # noise is not re-drawn (nor averaged) during the slot
+    p = cm.CommsParams.create(slot_s=0.4, range_sigma=0.5)
+    s = cm.comms_init(p, X, jax.random.key(1))
+    seen = []
+    for _ in range(4):
+        rel, s = step(p, s, X, DT)
+        seen.append(np.asarray(rel[1, 0]))
+    np.testing.assert_array_equal(seen[1], seen[0])
+    np.testing.assert_array_equal(seen[3], seen[0])
+    assert np.abs(np.linalg.norm(seen[0]) - np.linalg.norm(_truth(X)[1, 0])) > 1e-6  # it is noisy
+    np.testing.assert_array_equal(np.asarray(s.age)[1, 0], 3)  # 3 steps since the ping

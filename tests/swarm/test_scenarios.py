@@ -89,3 +89,24 @@ def test_polygon_radius_balances_forces():
     v = pl.desired_velocity(p, m, jax.numpy.asarray(pos), jax.numpy.asarray(rel), jax.numpy.asarray(0.0))
     assert float(r) > float(p.R)
     np.testing.assert_allclose(np.asarray(v), 0.0, atol=1e-12)  # bisection to 2^-60 of R
+
+
+@pytest.fixture(scope="module")
+def run_7_1_delay():
+    # the same 1 s delay with and without dead reckoning, one compile (the worlds differ in values)
+    specs = [sc.swarm_7_1(comms="delay 1 s"), sc.swarm_7_1(comms="delay 1 s, no dead reckoning")]
+    worlds = sim.stack([s.world for s in specs])
+    s0 = sim.stack([sim.init_state(s.world, s.eta0, s.key) for s in specs])
+    _, traj = sim.simulate(worlds, s0, specs[0].steps, batched_world=True)
+    return specs, traj
+
+
+def test_7_1_keeps_d_c_under_1_s_delay_with_dead_reckoning(run_7_1_delay):
+    specs, traj = run_7_1_delay
+    m = _metrics(specs[0], traj, 0)
+    assert m["min_pair_distance"] > float(specs[0].world.swarm.d_c), m["min_pair_distance"]
+    assert m["final_formation_error"] < _FORMATION_TOLERANCE, m["final_formation_error"]
+    # without it the planner acts on 1 s-old positions and the pair that closes fastest overshoots
+    # d_c by about its closing speed x 1 s (the reason dead reckoning is on in "delay 1 s")
+    raw = _metrics(specs[1], traj, 1)
+    assert raw["min_pair_distance"] < m["min_pair_distance"], (raw["min_pair_distance"], m["min_pair_distance"])
