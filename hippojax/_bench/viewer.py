@@ -108,11 +108,16 @@ def _cpu_by_process_type() -> dict[str, float]:
 
 def measure(ctx, style: str, *, n_vehicles: int = 1000, window_s: float = 5.0, warm_s: float = 4.0,
             screenshot: Path | None = None) -> dict:  # fmt: skip
-    """One measurement of the Viewer playing ``n_vehicles`` in ``style`` ("points" or "hulls")."""
+    """One measurement of the Viewer playing ``n_vehicles`` in ``style`` ("points" or "hulls").
+
+    style "none": the same page and playback with the vehicles hidden (what the rest of a frame costs).
+    """
     from hippojax.viz import Viewer
 
     rec = swarm_record(n_vehicles=n_vehicles)
-    with Viewer(rec, vehicle_style=style) as viewer:
+    with Viewer(rec, vehicle_style="points" if style == "none" else style) as viewer:
+        if style == "none":
+            viewer._scene.vehicle_points.visible = False  # poses still stream and trigger renders
         page = ctx.new_page()
         page.set_default_timeout(120_000)
         errors: list[str] = []
@@ -220,7 +225,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--vehicles", default="1000", help="comma-separated vehicle counts")
-    ap.add_argument("--styles", default="points,hulls")
+    ap.add_argument("--styles", default="points,hulls,none", help="'none': vehicles hidden, the floor of a frame")
     ap.add_argument("--window", type=float, default=5.0, help="seconds counted per measurement")
     ap.add_argument("--out", default="benchmarks/results/viewer-cpu-2core.json")
     ap.add_argument("--runs-out", default="runs/viewer_fps.json")

@@ -74,6 +74,10 @@ class Viewer:
     vehicle_style: "hulls" (batched meshes), "points" (a few points per vehicle; far
     cheaper to draw on software renderers), or "auto": hulls up to 200 vehicles, then points.
     The GUI's "Vehicles as" box switches at any time.
+    Large swarms (more than 200 vehicles) are drawn for speed, and the GUI says so: hulls in 16
+    triangles with toon shading (``_geometry.hull_mesh_low``), poses sent 30 times a second; paths
+    start hidden above 50 vehicles. Whatever the count, the slider and clock follow playback at 4 Hz.
+    ``python -m hippojax._bench.viewer`` measures frames/s in chromium.
     The server runs in background threads; ``close()`` stops it (also on ``with``).
     """
 
