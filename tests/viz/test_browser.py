@@ -138,7 +138,7 @@ def test_render_is_not_blank_and_follows_time(live):
     RUNS.mkdir(exist_ok=True)
     viewer.set_time(60)
     page.wait_for_timeout(1500)
-    page.screenshot(path=str(RUNS / "viewer.png"))
+    page.screenshot(path=str(RUNS / "viewer_test_transport.png"))  # runs/viewer.png: the §7.3 demo
 
 
 def test_no_page_errors(live):
