@@ -23,7 +23,14 @@ from hippojax.dynamics.multibody._dynamics import mass_matrix as mass_matrix
 from hippojax.dynamics.multibody._dynamics import qdot as qdot
 from hippojax.dynamics.multibody._dynamics import rollout as rollout
 from hippojax.dynamics.multibody._dynamics import step as step
+from hippojax.dynamics.multibody._pallas import rollout_pallas as rollout_pallas
 from hippojax.dynamics.multibody._params import LinkDrag as LinkDrag
 from hippojax.dynamics.multibody._params import MultibodyParams as MultibodyParams
 from hippojax.dynamics.multibody._params import cylinder_drag as cylinder_drag
 from hippojax.dynamics.multibody._params import strip_added_mass as strip_added_mass
+from hippojax.dynamics.multibody._soa import MultibodySoA as MultibodySoA
+from hippojax.dynamics.multibody._soa import derivative_soa as derivative_soa
+from hippojax.dynamics.multibody._soa import from_soa as from_soa
+from hippojax.dynamics.multibody._soa import rk4_soa as rk4_soa
+from hippojax.dynamics.multibody._soa import rollout_soa as rollout_soa
+from hippojax.dynamics.multibody._soa import to_soa as to_soa
