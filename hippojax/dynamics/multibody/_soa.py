@@ -32,15 +32,20 @@ Because the vector field multiplies through small helpers that skip Python ``0.0
 and ``1.0``, passing Python floats instead of arrays (``bake=True``; the Pallas kernel
 does it for shared values) folds the model's structural zeros (diagonal drag,
 axis-aligned links, signed-permutation joint rotations) into the compiled code. With
-arrays (the default in XLA) nothing is folded and values change without recompiling.
+arrays (the default in XLA) only the columns that are zero in the model's sparsity
+pattern (``MultibodySoA.nonzero``, static) are skipped, and values change without
+recompiling. On the CPU, :func:`rollout_soa` compiles with XLA's fusion pass off
+(:func:`_cpu_options` says why).
 
-Cost: XLA's cost analysis of one float32 rk4 step of the thesis I-AUV (13 DOF, current
-on), per vehicle: 24.7 kFLOP (columns as arrays) and 11.0 kFLOP (baked), plus 28 to 32
-transcendentals (sin/cos of 7 joints and 13 rsqrt per stage). At 67 TFLOP/s (H100 FP32,
-no FMA counted twice) that is a compute roofline of 2.7e9 (arrays) and 6.1e9 (baked)
-I-AUV-steps/s; the state is 108 bytes, so a plain XLA scan with one kernel per step and
-3.35 TB/s of HBM is bounded near 1.5e10 / (stages' extra traffic) -- it is launch- and
-fusion-bound long before either, which is why the Pallas kernel keeps many steps on chip.
+Cost (``hippojax._bench.multibody.step_cost``: XLA's cost analysis of the unoptimised
+float32 rk4 step of the thesis I-AUV, 13 DOF, current on, per vehicle): 19.8 kFLOP with
+the coefficients as arrays (281 of 1292 columns non-zero: the sparsity pattern below),
+18.0 kFLOP baked, and 109 transcendentals (7 sin, 7 cos, 13 rsqrt per stage, one rsqrt
+to renormalise). At 67 TFLOP/s (H100 FP32) the compute roofline is 3.4e9 (arrays) and
+3.7e9 (baked) I-AUV-steps/s; the issue's 1e8 is 3 % of it. The state is 108 bytes: a
+scan that reads and writes it once per step from 3.35 TB/s of HBM would allow 1.6e10,
+but XLA splits the vector field into many fusions (each re-reading its inputs), which is
+why the Pallas kernel keeps ``steps`` steps in registers.
 """
 
 from __future__ import annotations
