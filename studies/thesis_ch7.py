@@ -197,8 +197,9 @@ TRANSPORT_COMMS = ["perfect", "delay 1 s", "dropout 20 %", "range noise 0.5 m"]
 
 def fig_7_3_initial(path, spec, traj):
     """Initial configuration (like Figs. 7.16/7.17): vehicles, grippers, plate, the vehicle-object
-    (red, R_max around each gripper) and vehicle-vehicle (green, d_c / 2 around each vehicle)
-    influence circles, the goal's path (red line) and the obstacle."""
+    (red: the arm collision bound R_min around each gripper; the workspace bound R_max acts on
+    the arm's shoulder-wrist extension, hippojax.swarm.transport) and vehicle-vehicle (green,
+    d_c / 2 around each vehicle) influence circles, the goal's path (red line) and the obstacle."""
     from hippojax._demo import VEHICLE_NAMES
     from hippojax.dynamics import euler_from_quat
 
@@ -218,8 +219,8 @@ def fig_7_3_initial(path, spec, traj):
             ax.plot([qs[k, 0], qs[k, 0] + 0.175 * np.cos(psi)], [qs[k, 1], qs[k, 1] + 0.175 * np.sin(psi)], "k-", lw=3)
             ax.plot([qs[k, 0], ee[k, 0]], [qs[k, 1], ee[k, 1]], "c-", lw=1)
             ax.plot(ee[k, 0], ee[k, 1], "c^", ms=6)
-            ax.add_patch(plt.Circle((ee[k, 0], ee[k, 1]), float(sw.R_max), color="r", fill=False, lw=0.8,
-                                    label="vehicle-object (R_max)" if k == 0 else None))
+            ax.add_patch(plt.Circle((ee[k, 0], ee[k, 1]), float(sw.R_min), color="r", fill=False, lw=0.8,
+                                    label="vehicle-object, arm collision (R_min)" if k == 0 else None))
             ax.add_patch(plt.Circle((qs[k, 0], qs[k, 1]), float(sw.d_c) / 2, color="g", fill=False, lw=0.8,
                                     label="vehicle-vehicle (d_c / 2)" if k == 0 else None))
             ax.annotate(VEHICLE_NAMES[k], (qs[k, 0] + 0.05, qs[k, 1] + 0.05), fontsize=7)
@@ -321,10 +322,15 @@ def main() -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     sections = {s.strip() for s in args.sections.split(",")}
+    md_7_3 = ""
     if "7.3" in sections:
-        print(run_7_3(out))
+        md_7_3 = run_7_3(out)
+        print(md_7_3)
         if not sections & {"7.1", "7.2"}:
+            (out / "metrics.md").write_text(md_7_3 + "\n")
             return
+    elif (out / "metrics_7_3.md").exists():  # keep the last §7.3 table beside the new 7.1/7.2 one
+        md_7_3 = (out / "metrics_7_3.md").read_text().strip()
     settings = list(sc.COMMS_SETTINGS)
     table, err_rows, results = [], [], {}
     jobs = [("7.1", sc.swarm_7_1, settings), ("7.2", sc.swarm_7_2, settings)]
@@ -363,7 +369,7 @@ def main() -> None:
                      f"{_fmt(m['min_obstacle_clearance'])} | {_fmt(m['control_effort'])} | "
                      f"{_fmt(m['settling_time'], 's')} | {'yes' if m['local_minimum'] else 'no'} |")
     md = "\n".join(lines)
-    (out / "metrics.md").write_text(md + "\n")
+    (out / "metrics.md").write_text(md + "\n" + (f"\n{md_7_3}\n" if md_7_3 else ""))
     (out / "metrics.json").write_text(json.dumps(results, indent=1))
     print(md)
 

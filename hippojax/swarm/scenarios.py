@@ -122,7 +122,7 @@ COMMS_SETTINGS = {
     "delay 1 s, no dead reckoning": dict(delay_s=1.0),
     "dropout 20 %": dict(dropout=0.2),
     "range noise 0.5 m": dict(range_sigma=0.5),
-    "TDMA 0.4 s slots": dict(slot_s=0.4),
+    "TDMA 0.4 s slots": dict(slot_s=0.4, dead_reckoning=1.0),  # each fix is up to 2 s old: extrapolated
 }
 
 
