@@ -168,7 +168,7 @@ def initial_arm_posture(arm: _arm.ArmParams, b_p_target: Array, q_guess: Array, 
         T = _arm.forward_kinematics_b(arm, q)
         J = arm.b_R_0 @ _arm.jacobian(arm, q)[:3]
         J_inv = _arm.dls_inverse(J, jnp.asarray(0.01, q.dtype))
-        qd = J_inv @ (2.0 * (b_p_target - T[:3, 3])) + _arm.null_space_projector(J, J_inv) @ (
+        qd = J_inv @ (2.0 * (b_p_target - T[:3, 3])) + _arm.null_space_projector(J) @ (
             k0 * _arm.manipulability_gradient(arm, q))
         return _arm.clamp_to_limits(arm, q + 0.05 * qd)
 

@@ -134,10 +134,11 @@ def dls_inverse(J: Array, damping: Array) -> Array:
 def manipulability(arm: ArmParams, q: Array) -> Array:
     """w(q) = sqrt(det(J J^T)) (5.10); zero at a singular configuration. q: (n,) -> ()."""
     J = jacobian(arm, q)
-    # Cholesky log-det: smooth and well conditioned away from singularities, where
-    # det itself can underflow in float32.
-    L = jnp.linalg.cholesky(J @ J.T)
-    return jnp.exp(jnp.sum(jnp.log(jnp.diagonal(L))))
+    # From the QR factorisation J^T = Q R: det(J J^T) = det(R)^2, so w = prod |R_ii|. Unlike a
+    # Cholesky of J J^T, whose smallest eigenvalue rounds negative near a singularity in
+    # float32 (sigma_min ~ 1e-5 gave NaN), this squares nothing and stays finite there.
+    _, R = jnp.linalg.qr(J.T)
+    return jnp.prod(jnp.abs(jnp.diagonal(R)))
 
 
 def manipulability_gradient(arm: ArmParams, q: Array) -> Array:

@@ -174,3 +174,19 @@ def test_null_space_projector_is_a_projector(arm, q):
     # by k^2 / (sigma^2 + k^2) on the row space (0.08 at sigma_min = 0.068, k = 0.02)
     assert np.abs(J @ N_dls).max() > 1e-3
     assert np.abs(N_dls @ N_dls - N_dls).max() > 1e-2
+
+
+def test_manipulability_finite_in_float32_at_the_elbow_singularity(arm):
+    """The elbow straight (q4 -> 0): sigma_min(J) ~ 1e-5, where a Cholesky of J J^T rounds
+    negative in float32; w from the QR of J^T and its gradient stay finite and match float64.
+    With the DH offset of joint 4 the elbow is straight at q4 = -pi/2."""
+    q64 = jnp.asarray([0.3, 0.4, -0.2, -np.pi / 2 + 2e-5, 0.1, -0.7, 0.2])
+    s = np.linalg.svd(np.asarray(hj_arm.jacobian(arm, q64)), compute_uv=False)
+    assert s[-1] < 1e-4 * s[0]  # the case is really near-singular
+    arm32 = arm.astype(jnp.float32)
+    q32 = q64.astype(jnp.float32)
+    w32 = hj_arm.manipulability(arm32, q32)
+    g32 = hj_arm.manipulability_gradient(arm32, q32)
+    assert w32.dtype == jnp.float32 and np.isfinite(float(w32)) and np.isfinite(np.asarray(g32)).all()
+    w64 = float(hj_arm.manipulability(arm, q64))
+    assert abs(float(w32) - w64) < 1e-3 * float(np.max(np.abs(hj_arm.manipulability_gradient(arm, q64)))) + 1e-6
