@@ -27,7 +27,10 @@ def multibody_agreement(batch: int = 4096, steps: int = 200) -> dict:
     x0[:, 3] = 1.0
     x0[:, 7:14] = rng.uniform(-1, 1, (batch, 7))
     x0[:, 14:] = rng.normal(scale=0.1, size=(batch, 13))
-    tau = rng.normal(scale=2.0, size=(batch, 13)).astype(np.float32)
+    # body wrench ~2 N, joint torques ~0.02 N m: the wrist's inertia is tiny, and 2 N m there spun it to
+    # ~3e3 rad/s in 0.2 s, where rk4 at 1 ms is meaningless and float32 rounding decides the trajectory
+    tau = np.concatenate([rng.normal(scale=2.0, size=(batch, 6)), rng.normal(scale=0.02, size=(batch, 7))],
+                         axis=1).astype(np.float32)
     x0, tau = jnp.asarray(x0), jnp.asarray(tau)
     cur = (0.1, 0.0, 0.0)
     dt = 1e-3
@@ -55,10 +58,13 @@ def multibody_agreement(batch: int = 4096, steps: int = 200) -> dict:
     scale = np.maximum(np.abs(S), 1.0)
     out = dict(batch=batch, steps=steps,
                finite=bool(np.isfinite(P).all() and np.isfinite(S).all() and np.isfinite(G).all()),
-               max_abs_pallas_vs_soa=float(np.max(np.abs(P - S) / scale)),
-               max_abs_soa_vs_generic=float(np.max(np.abs(S - G) / scale)),
-               max_abs_pallas_vs_f64=float(np.max(np.abs(P[:k] - ref) / np.maximum(np.abs(ref), 1.0))),
-               max_abs_generic_vs_f64=float(np.max(np.abs(G[:k] - ref) / np.maximum(np.abs(ref), 1.0))))
+               max_rel_pallas_vs_soa=float(np.max(np.abs(P - S) / scale)),
+               max_rel_soa_vs_generic=float(np.max(np.abs(S - G) / scale)),
+               max_rel_pallas_vs_f64=float(np.max(np.abs(P[:k] - ref) / np.maximum(np.abs(ref), 1.0))),
+               max_rel_generic_vs_f64=float(np.max(np.abs(G[:k] - ref) / np.maximum(np.abs(ref), 1.0))),
+               lane_quantiles_50_90_100_pallas_vs_f64=np.quantile(
+                   np.max(np.abs(P[:k] - ref) / np.maximum(np.abs(ref), 1.0), axis=1), [0.5, 0.9, 1.0]).tolist(),
+               max_abs_rate_f64=float(np.max(np.abs(ref[:, 13:]))))
     return out
 
 
