@@ -15,7 +15,8 @@ import pytest
 import hippojax as hj
 from hippojax.vehicles import remus100 as R
 
-ORACLE = Path(__file__).resolve().parents[2].parent / "shared" / "oracle" / "pvs_remus100.npz"
+# shipped with the tests (a copy of shared/oracle; CI has nothing beside the checkout)
+ORACLE = Path(__file__).resolve().parents[1] / "data" / "oracle" / "pvs_remus100.npz"
 _MATRIX_TOLERANCE = 1e-12  # issue 2; observed <= 1.4e-14 (absolute, entries of order 1e2)
 _TRAJ_TOLERANCE = 1e-9  # issue 2; observed <= 4e-13 over 6000 steps
 _F32_POS, _F32_ANGLE, _F32_NU = 5e-2, 1e-3, 5e-5  # oracle README, float32 after 6000 steps
