@@ -243,7 +243,7 @@ def transport_init(world: TransportWorld, qs: Array, key: Array) -> TransportSta
                           comms=cm.comms_init(world.comms, qs[:, :3], key))
 
 
-def _chain_step(world: TransportWorld, x: Array, taus: Array, K: int) -> Array:
+def _chain_step(world: TransportWorld, x: Array, taus: Array, K: int, kin: dict | None = None) -> Array:
     cc = world.chain
     tau_obj = jnp.zeros(6, x.dtype)
     if world.method == "rk4":
@@ -252,7 +252,7 @@ def _chain_step(world: TransportWorld, x: Array, taus: Array, K: int) -> Array:
         raise ValueError(f"TransportWorld.method must be 'semi_implicit_euler' or 'rk4', got {world.method!r}")
     nq, nv = cc.robot.nq, cc.robot.nv
     qs, vs, q_o, v_o = split_chain_state(x, K, nq, nv)
-    vdots, vdot_o, _ = mbd.closed.accelerations(cc, qs, vs, q_o, v_o, taus, tau_obj, world.current)
+    vdots, vdot_o, _ = mbd.closed.accelerations(cc, qs, vs, q_o, v_o, taus, tau_obj, world.current, kin=kin)
     vs1, v_o1 = vs + world.dt * vdots, v_o + world.dt * vdot_o
     qs1 = qs + world.dt * jax.vmap(lambda q, v: mbd.qdot(cc.robot, q, v))(qs, vs1)
     q_o1 = q_o + world.dt * mbd.qdot(cc.obj, q_o, v_o1)
@@ -272,13 +272,24 @@ def _chain_observe(world: TransportWorld, x: Array, K: int):
 
 def transport_step(world: TransportWorld, s: TransportState):
     """One step of the §7.3 world; returns the next state and (x_next, eta_d, p_obj_d, tau, x_ee, psi,
-    |arm_ext|) where the last three are those of the state the step started from."""
+    |arm_ext|) where the last three are those of the state the step started from.
+
+    The I-AUVs' kinematics, mass matrices (Cholesky-factored) and bias forces are computed once
+    (:func:`hippojax.dynamics.multibody.closed.robot_kinematics`) and shared by the observation, the
+    CLIK and the DAE solve; so the CLIK's model here is ``world.chain.robot`` (``world.clik.robot``
+    is not read; :func:`hippojax.swarm.scenarios.transport_7_3` builds both from the same I-AUV)."""
     dt = world.dt
     K = s.pid.integral.shape[0]
     t = s.k.astype(dt.dtype) * dt
     m = world.mission
     with jax.named_scope("kinematics"):
-        qs, vs, T, psi, ext = _chain_observe(world, s.x, K)
+        # one FK / mass-matrix pass per step, shared by the observation, the CLIK and the DAE
+        cc = world.chain
+        qs, vs, q_o, _ = split_chain_state(s.x, K, cc.robot.nq, cc.robot.nv)
+        kin = mbd.closed.robot_kinematics(cc, qs, vs, world.current)
+        T = kin["T"]
+        psi = mbd.closed.constraint_violation_from_poses(cc, T, q_o)
+        ext = tr.arm_extension(m, qs, T)
         p_est, _ = tr.object_pose_from_grippers(m, T)
         x_obj = jnp.mean(p_est, axis=0)
     with jax.named_scope("comms"):
@@ -296,10 +307,12 @@ def transport_step(world: TransportWorld, s: TransportState):
         quat_d = jax.vmap(lambda Rg: ctl.quat_from_rotation(R_od @ Rg))(m.R_g)
         v_d = jnp.broadcast_to(jnp.concatenate([v_obj_d, jnp.zeros(3, dt.dtype)]), (K, 6))
         cobs = ctl.ClikObs(q=qs, v=vs, p_d=p_d, quat_d=quat_d, v_d=v_d)
-        tau_q, clik = jax.vmap(ctl.clik, in_axes=(None, 0, 0))(world.clik, cobs, s.clik)
+        # the CLIK's model is the chain's robot (transport_7_3 builds both from one I-AUV)
+        tau_q, clik = jax.vmap(ctl.clik, in_axes=(None, 0, 0, 0))(world.clik, cobs, s.clik,
+                                                                   (T, kin["J"], kin["L"]))
         taus = jnp.concatenate([tau_b, tau_q], axis=1)
     with jax.named_scope("dynamics"):
-        x = _chain_step(world, s.x, taus, K)
+        x = _chain_step(world, s.x, taus, K, kin)
     nxt = TransportState(k=s.k + 1, x=x, pid=pid, clik=clik, planner=planner, comms=comms)
     return nxt, (x, eta_d, p_obj_d, taus, T[:, :3, 3], psi, pot.safe_norm(ext))
 

@@ -43,6 +43,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import jax
 import jax.numpy as jnp
 
 from hippojax.dynamics import arm as _arm
@@ -171,28 +172,74 @@ def clik_error(p: ClikParams, q: Array) -> tuple[Array, Array, Array]:
     return T, J, quat_from_rotation(T[:3, :3])
 
 
-def clik(p: ClikParams, obs: ClikObs, state: ClikState) -> tuple[Array, ClikState]:
+def _null_space_gradient(J_arm: Array) -> tuple[Array, Array]:
+    """The exact null-space projector and (dw/dq)^T of w = sqrt(det(J J^T)) from one QR of J_arm^T.
+
+    J_arm: (6, n) the arm's geometric Jacobian, columns [z_j x r_j; z_j] with z_j joint j's axis and
+    r_j = p_e - p_j (any frame: w is invariant to a rotation of both row blocks, so this is the
+    fixed-base :func:`hippojax.dynamics.arm.manipulability_gradient` of the same arm). In closed form
+    instead of autodiff through the QR: dw/dq_i = w tr(J^+ dJ/dq_i) (Jacobi's formula), J^+ = Q R^-T,
+    and for revolute joints dJ_j/dq_i = [z_i x J_lin,j; z_i x z_j] for i <= j, [z_j x J_lin,i; 0]
+    for i > j, so dw/dq_i = w (z_i . sum_{j>=i} g_j + J_lin,i . sum_{j<i} h_j) with
+    g_j = J_lin,j x P_lin,j + z_j x P_ang,j and h_j = P_lin,j x z_j, P = J^+ (rows j).
+
+    Returns: N (n, n) = I - Q Q^T (as :func:`hippojax.dynamics.arm.null_space_projector`), grad (n,).
+    """
+    n = J_arm.shape[1]
+    Q, R = jnp.linalg.qr(J_arm.T)  # (n, 6), (6, 6)
+    N = jnp.eye(n, dtype=J_arm.dtype) - Q @ Q.T
+    w = jnp.prod(jnp.abs(jnp.diagonal(R)))
+    # w J^+ = Q (w R^-T); w R^-1 stays finite where R_ii -> 0 only through the product, as autodiff's
+    P = Q @ jax.scipy.linalg.solve_triangular(R, jnp.eye(R.shape[0], dtype=R.dtype), lower=False).T  # (n, 6)
+    J_lin, z = J_arm[:3].T, J_arm[3:].T  # (n, 3)
+    g = jnp.cross(J_lin, P[:, :3]) + jnp.cross(z, P[:, 3:])
+    h = jnp.cross(P[:, :3], z)
+    G = jnp.cumsum(g[::-1], axis=0)[::-1]  # sum_{j >= i}
+    Hs = jnp.concatenate([jnp.zeros((1, 3), J_arm.dtype), jnp.cumsum(h, axis=0)[:-1]], axis=0)  # sum_{j < i}
+    return N, w * (jnp.sum(z * G, axis=1) + jnp.sum(J_lin * Hs, axis=1))
+
+
+def clik(p: ClikParams, obs: ClikObs, state: ClikState,
+         kin: tuple[Array, Array, Array] | None = None) -> tuple[Array, ClikState]:
     """One CLIK period (module doc).
+
+    kin: optional (T_e (4, 4), J (6, 6+n), L (6+n, 6+n)) at obs.q, computed by the caller for
+      ``p.robot`` (e.g. :func:`hippojax.dynamics.multibody.closed.robot_kinematics`): the gripper
+      pose, the whole-body Jacobian and the lower Cholesky factor of H(q). Then nothing is
+      recomputed, and the arm's inertia with the vehicle free, H_qq - H_qb H_bb^-1 H_bq, is
+      L_qq L_qq^T (the Schur complement of a Cholesky-factored matrix): the same law to round-off.
 
     Returns:
       tau_q (n,) joint torques, N m (saturated), and the next state.
     """
     q, v = obs.q, obs.v
     qa, qa_dot = q[7:], v[6:]
-    T, J, quat_e = clik_error(p, q)
+    if kin is None:
+        T, J, quat_e = clik_error(p, q)
+    else:
+        T, J, L = kin
+        quat_e = quat_from_rotation(T[:3, :3])
     e = jnp.concatenate([p.K_p * (obs.p_d - T[:3, 3]), p.K_o * quaternion_error(quat_e, obs.quat_d)])
     J_veh, J_arm = J[:, :6], J[:, 6:]
     target = obs.v_d + e - J_veh @ v[:6]
     J_inv = _arm.dls_inverse(J_arm, p.damping)
     # the exact projector, not I - J_inv J with the damped J_inv: at damping 2 cm that leaks
     # ~8 % of the gradient's row-space part into the gripper motion (see the module doc)
-    null = _arm.null_space_projector(J_arm) @ (p.k0 * _arm.manipulability_gradient(p.arm, qa))
+    if kin is None:
+        null = _arm.null_space_projector(J_arm) @ (p.k0 * _arm.manipulability_gradient(p.arm, qa))
+    else:
+        N, grad_w = _null_space_gradient(J_arm)
+        null = N @ (p.k0 * grad_w)
     qd_ref = _arm.limit_rates(p.arm, qa, J_inv @ target + null)
     q_ref = jnp.clip(state.q_ref + p.dt * qd_ref, qa - p.q_band, qa + p.q_band)
     q_ref = _arm.clamp_to_limits(p.arm, q_ref)
     qdd = p.kp * (q_ref - qa) + p.kd * (qd_ref - qa_dot)
-    H = _mb.mass_matrix(p.robot, q)
-    H_eff = H[6:, 6:] - H[6:, :6] @ jnp.linalg.solve(H[:6, :6], H[:6, 6:])
-    tau = H_eff @ qdd
+    if kin is None:
+        H = _mb.mass_matrix(p.robot, q)
+        H_eff = H[6:, 6:] - H[6:, :6] @ jnp.linalg.solve(H[:6, :6], H[:6, 6:])
+        tau = H_eff @ qdd
+    else:
+        L_qq = L[6:, 6:]
+        tau = L_qq @ (L_qq.T @ qdd)
     tau = jnp.clip(tau, -p.tau_max, p.tau_max)
     return tau, ClikState(q_ref=q_ref)

@@ -29,10 +29,11 @@ import jax.numpy as jnp
 from hippojax.types import Array, pytree_dataclass
 
 from .._kinematics import rotation_matrix_from_quat, skew
-from ._dynamics import bias_forces, end_effector_pose, end_effector_twist, mass_matrix, qdot, rk4_rolled
+from ._dynamics import bias_forces, ee_kinematics, end_effector_pose, end_effector_twist, mass_matrix, qdot, rk4_rolled
 from ._params import MultibodyParams
 
-__all__ = ["ClosedChain", "constraint_violation", "constraint_velocity", "derivative", "step", "rollout", "grasps_from"]
+__all__ = ["ClosedChain", "constraint_violation", "constraint_velocity", "derivative", "step", "rollout", "grasps_from",
+           "robot_kinematics", "constraint_violation_from_poses", "accelerations"]
 
 
 @pytree_dataclass
@@ -101,9 +102,34 @@ def _object_jacobian(q_obj: Array, p_g: Array) -> Array:
     return jnp.block([[R_o, -skew(R_o @ p_g) @ R_o], [z, R_o]])
 
 
+def robot_kinematics(cc: ClosedChain, qs: Array, vs: Array, current: Array | None = None) -> dict[str, Array]:
+    """Everything the DAE needs of the I-AUVs, one FK pass each (vmapped over K): the bodies'
+    frames, the gripper poses T (K, 4, 4), the geometric Jacobians J (K, 6, 6+n), the twists
+    J v and the velocity terms J_dot v (K, 6) (:func:`._dynamics.ee_kinematics`), the mass
+    matrices H (K, 6+n, 6+n) and their Cholesky factors L, the bias forces C (K, 6+n).
+    Computed once per step and shared (the §7.3 world's CLIK and observation use T, J and L)."""
+    robot = cc.robot
+    kin = jax.vmap(lambda q, v: ee_kinematics(robot, q, v))(qs, vs)
+    kin["H"] = jax.vmap(lambda q: mass_matrix(robot, q))(qs)
+    kin["L"] = jnp.linalg.cholesky(kin["H"])
+    kin["C"] = jax.vmap(lambda q, v: bias_forces(robot, q, v, current))(qs, vs)
+    return kin
+
+
+def constraint_violation_from_poses(cc: ClosedChain, T: Array, q_obj: Array) -> Array:
+    """:func:`constraint_violation` from the gripper poses T (K, 4, 4) already computed."""
+    R_o = rotation_matrix_from_quat(q_obj[3:7])
+
+    def one(T, R_g, p_g):
+        p_err = T[:3, 3] - (q_obj[:3] + R_o @ p_g)
+        return jnp.concatenate([p_err, _vee_skew(T[:3, :3] @ (R_o @ R_g).T)])
+
+    return jax.vmap(one)(T, cc.R_g, cc.p_g)
+
+
 def accelerations(
     cc: ClosedChain, qs: Array, vs: Array, q_obj: Array, v_obj: Array, taus: Array, tau_obj: Array,
-    current: Array | None = None,
+    current: Array | None = None, kin: dict[str, Array] | None = None,
 ) -> tuple[Array, Array, Array]:
     """Solves the DAE (5.15) for the accelerations and the multipliers.
 
@@ -111,36 +137,41 @@ def accelerations(
       qs: (K, 14), vs: (K, 13): I-AUV coordinates and velocities (see ``_dynamics``).
       q_obj: (7,), v_obj: (6,): the object's pose and body twist.
       taus: (K, 13) vehicle wrenches and joint torques; tau_obj: (6,) wrench on the object.
+      kin: :func:`robot_kinematics` at (qs, vs, current), if the caller has it already.
 
     Returns:
       vdots (K, 13), vdot_obj (6,), lam (K, 6): grasp wrenches [force, torque] on the grippers, in n.
     """
     K = qs.shape[0]
-    robot = cc.robot
-    H = jax.vmap(lambda q: mass_matrix(robot, q))(qs)
-    rhs = taus - jax.vmap(lambda q, v: bias_forces(robot, q, v, current))(qs, vs)
+    if kin is None:
+        kin = robot_kinematics(cc, qs, vs, current)
+    L, J_r = kin["L"], kin["J"]  # (K, 13, 13), (K, 6, 13)
+    rhs = taus - kin["C"]
     H_o = mass_matrix(cc.obj, q_obj)
     rhs_o = tau_obj - bias_forces(cc.obj, q_obj, v_obj, current)
-    J_r = _robot_jacobians(robot, qs)  # (K, 6, 13)
     J_o = -jax.vmap(lambda p: _object_jacobian(q_obj, p))(cc.p_g)  # (K, 6, 6)
-    # J_dot v: the constraint rate's change along the motion with v held (jvp in q)
-    qd_r = jax.vmap(lambda q, v: qdot(robot, q, v))(qs, vs)
-    qd_o = qdot(cc.obj, q_obj, v_obj)
-    _, Jdot_v = jax.jvp(lambda a, b: constraint_velocity(cc, a, vs, b, v_obj), (qs, q_obj), (qd_r, qd_o))
-    psi = constraint_violation(cc, qs, q_obj)
-    Jv = constraint_velocity(cc, qs, vs, q_obj, v_obj)
+    # J_dot v: the constraint rate's change along the motion with v held; the gripper's part
+    # from the chain recursion, the grasp frame's (rigid on the object) in closed form
+    R_o = rotation_matrix_from_quat(q_obj[3:7])
+    w_o = R_o @ v_obj[3:6]
+    u_o = R_o @ v_obj[:3]
+    r_g = cc.p_g @ R_o.T  # (K, 3)
+    obj_acc = jnp.cross(w_o, u_o)[None, :] + jnp.cross(w_o[None, :], jnp.cross(w_o[None, :], r_g))
+    Jdot_v = kin["Jdot_v"] - jnp.concatenate([obj_acc, jnp.zeros_like(obj_acc)], axis=1)
+    psi = constraint_violation_from_poses(cc, kin["T"], q_obj)
+    Jv = kin["twist"] - jnp.concatenate([u_o[None, :] + jnp.cross(w_o[None, :], r_g),
+                                         jnp.broadcast_to(w_o, (K, 3))], axis=1)
     gamma = -Jdot_v - 2 * cc.alpha * Jv - cc.beta**2 * psi  # (K, 6)
-    L = jnp.linalg.cholesky(H)
     L_o = jnp.linalg.cholesky(H_o)
-    solve_r = jax.vmap(lambda Lk, b: jax.scipy.linalg.cho_solve((Lk, True), b))
-    Hinv_JrT = solve_r(L, jnp.swapaxes(J_r, 1, 2))  # (K, 13, 6)
-    a_r = solve_r(L, rhs)  # (K, 13)
-    JoT = jnp.concatenate([J_o[k].T for k in range(K)], axis=1)  # (6, 6K)
-    Hinv_JoT = jax.scipy.linalg.cho_solve((L_o, True), JoT)  # (6, 6K)
-    a_o = jax.scipy.linalg.cho_solve((L_o, True), rhs_o)
+    # one triangular solve pair per body on the stacked right-hand sides [J^T, tau - C]
+    sol_r = jax.vmap(lambda Lk, b: jax.scipy.linalg.cho_solve((Lk, True), b))(
+        L, jnp.concatenate([jnp.swapaxes(J_r, 1, 2), rhs[:, :, None]], axis=2))  # (K, 13, 7)
+    Hinv_JrT, a_r = sol_r[:, :, :6], sol_r[:, :, 6]
+    Jo_all = J_o.reshape(K * 6, 6)  # (6K, 6)
+    sol_o = jax.scipy.linalg.cho_solve((L_o, True), jnp.concatenate([Jo_all.T, rhs_o[:, None]], axis=1))
+    Hinv_JoT, a_o = sol_o[:, :-1], sol_o[:, -1]  # (6, 6K), (6,)
     # Schur complement A = J H^-1 J^T: block-diagonal robot part plus the dense object part
     A_r = jnp.einsum("kij,kjl->kil", J_r, Hinv_JrT)  # (K, 6, 6)
-    Jo_all = jnp.concatenate([J_o[k] for k in range(K)], axis=0)  # (6K, 6)
     A = Jo_all @ Hinv_JoT + jax.scipy.linalg.block_diag(*[A_r[k] for k in range(K)])
     b = gamma.reshape(-1) - (jnp.einsum("kij,kj->ki", J_r, a_r).reshape(-1) + Jo_all @ a_o)
     lam = jnp.linalg.solve(A, b)  # (6K,)
@@ -151,10 +182,7 @@ def accelerations(
 
 
 def _robot_jacobians(robot: MultibodyParams, qs: Array) -> Array:
-    def one(q):
-        return jax.jacfwd(lambda v: end_effector_twist(robot, q, v))(jnp.zeros(robot.nv, q.dtype))
-
-    return jax.vmap(one)(qs)
+    return jax.vmap(lambda q: ee_kinematics(robot, q)["J"])(qs)
 
 
 def derivative(cc: ClosedChain, x: Array, taus: Array, tau_obj: Array, current: Array | None = None) -> Array:

@@ -28,7 +28,7 @@ import jax.numpy as jnp
 from hippojax.types import Array
 
 from .._integrators import integrate
-from .._kinematics import quat_derivative, quat_normalize, rotation_matrix_from_quat
+from .._kinematics import quat_derivative, quat_normalize, rotation_matrix_from_quat, skew
 from ._params import MultibodyParams
 from ._spatial import crf_apply, crm_apply, from_fossen_matrix, motion_transform, rot_z, to_fossen
 
@@ -42,6 +42,7 @@ __all__ = [
     "end_effector_pose",
     "end_effector_twist",
     "end_effector_jacobian",
+    "ee_kinematics",
     "derivative",
     "step",
     "rollout",
@@ -257,6 +258,57 @@ def end_effector_twist(mp: MultibodyParams, q: Array, v: Array) -> Array:
 def end_effector_jacobian(mp: MultibodyParams, q: Array) -> Array:
     """(6, 6+n) J with [p_dot_e; w_e] (in n) = J v: vehicle and arm together."""
     return jax.jacfwd(lambda v: end_effector_twist(mp, q, v))(jnp.zeros(mp.nv, q.dtype))
+
+
+def ee_kinematics(mp: MultibodyParams, q: Array, v: Array | None = None) -> dict[str, Array]:
+    """The end effector's kinematics from one FK pass (no autodiff), for callers that need several.
+
+    Equal to round-off to :func:`end_effector_pose`, :func:`end_effector_jacobian` and
+    :func:`end_effector_twist`; the Jacobian is the geometric one from the bodies' world frames:
+    vehicle columns [R_0, -S(p_e - p_0) R_0; 0, R_0] (nu in Fossen order), joint i
+    [z_i x (p_e - p_i); z_i] with z_i, p_i body i's z axis and origin in n.
+
+    With ``v`` (6+n,) also the twist J v and J_dot v, the rate of the twist along the motion
+    with v held (q_dot = qdot(q, v)): the end-effector point's and frame's acceleration at
+    v_dot = 0, by the recursion over the chain in n (alpha_0 = 0, a_0 = w_0 x v_0 since nu is
+    held in the body frame; alpha_k += (w_k x z_k) qd_k, a_k += alpha_{k-1} x d_k +
+    w_{k-1} x (w_{k-1} x d_k) with d_k = p_k - p_{k-1}).
+
+    Returns:
+      dict with R (N, 3, 3), p (N, 3) the bodies' world frames, T (4, 4) the end-effector pose,
+      J (6, 6+n); with v also twist (6,) and Jdot_v (6,).
+    """
+    R, p = body_transforms(mp, q)
+    R_e = R[-1] @ mp.R_ee
+    p_e = p[-1] + R[-1] @ mp.p_ee
+    T = jnp.eye(4, dtype=q.dtype).at[:3, :3].set(R_e).at[:3, 3].set(p_e)
+    R0 = R[0]
+    z3 = jnp.zeros((3, 3), q.dtype)
+    J_veh = jnp.block([[R0, -skew(p_e - p[0]) @ R0], [z3, R0]])
+    out = dict(R=R, p=p, T=T)
+    if mp.n_joints:
+        z = R[1:, :, 2]  # (n, 3) joint axes in n
+        J_arm = jnp.concatenate([jnp.cross(z, p_e[None, :] - p[1:]).T, z.T], axis=0)
+        out["J"] = jnp.concatenate([J_veh, J_arm], axis=1)
+    else:
+        out["J"] = J_veh
+    if v is None:
+        return out
+    out["twist"] = out["J"] @ v
+    w = R0 @ v[3:6]
+    lin = R0 @ v[:3]
+    alpha = jnp.zeros(3, q.dtype)
+    acc = jnp.cross(w, lin)
+    for k in range(mp.n_joints):
+        d = p[k + 1] - p[k]
+        acc = acc + jnp.cross(alpha, d) + jnp.cross(w, jnp.cross(w, d))
+        zk = R[k + 1][:, 2]
+        w = w + zk * v[6 + k]
+        alpha = alpha + jnp.cross(w, zk) * v[6 + k]
+    d = p_e - p[-1]
+    acc = acc + jnp.cross(alpha, d) + jnp.cross(w, jnp.cross(w, d))
+    out["Jdot_v"] = jnp.concatenate([acc, alpha])
+    return out
 
 
 def qdot(mp: MultibodyParams, q: Array, v: Array) -> Array:
