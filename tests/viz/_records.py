@@ -50,14 +50,7 @@ def transport_record(n_vehicles: int = 4, n_steps: int = 200, dt_s: float = 0.1,
 
 
 def swarm_record(n_vehicles: int = 1000, n_steps: int = 300, dt_s: float = 0.01) -> RunRecord:
-    """A 1000-vehicle grid swimming in waves: every vehicle moves every step."""
-    side = int(np.ceil(np.sqrt(n_vehicles)))
-    gx, gy = np.meshgrid(np.arange(side), np.arange(side))
-    base = np.stack([gx.ravel()[:n_vehicles], gy.ravel()[:n_vehicles]], 1) * 0.8
-    t = np.arange(n_steps) * dt_s
-    eta = np.zeros((n_steps, n_vehicles, 6))
-    eta[:, :, 0] = base[None, :, 0] + 0.5 * t[:, None]
-    eta[:, :, 1] = base[None, :, 1] + 0.3 * np.sin(2 * t[:, None] + base[None, :, 0])
-    eta[:, :, 2] = 3.0 + 0.3 * np.cos(2 * t[:, None] + base[None, :, 1])
-    eta[:, :, 5] = 0.3 * np.cos(2 * t[:, None] + base[None, :, 0])
-    return RunRecord(t_ns=(t * 1e9).astype(np.int64), vehicle_names=[f"v{k}" for k in range(n_vehicles)], eta=eta)
+    """A grid of vehicles swimming in waves, every vehicle moving every step (the viewer benchmark's scene)."""
+    from hippojax._bench.viewer import swarm_record as bench_swarm_record
+
+    return bench_swarm_record(n_vehicles=n_vehicles, n_steps=n_steps, dt_s=dt_s)
