@@ -261,11 +261,13 @@ def _chain_step(world: TransportWorld, x: Array, taus: Array, K: int, kin: dict 
     return jnp.concatenate([jnp.concatenate([qs1, vs1], axis=1).reshape(-1), q_o1, v_o1])
 
 
-def _chain_observe(world: TransportWorld, x: Array, K: int):
+def _chain_observe(world: TransportWorld, x: Array, K: int, kin: dict | None = None):
+    """Coordinates, velocities, gripper poses, constraint violation and arm extensions of x; the
+    poses from ``kin`` (:func:`hippojax.dynamics.multibody.closed.robot_kinematics`) when given."""
     cc = world.chain
     qs, vs, q_o, _ = split_chain_state(x, K, cc.robot.nq, cc.robot.nv)
-    T = jax.vmap(lambda q: mbd.end_effector_pose(cc.robot, q))(qs)
-    psi = mbd.closed.constraint_violation(cc, qs, q_o)
+    T = jax.vmap(lambda q: mbd.end_effector_pose(cc.robot, q))(qs) if kin is None else kin["T"]
+    psi = mbd.closed.constraint_violation_from_poses(cc, T, q_o)
     ext = tr.arm_extension(world.mission, qs, T)
     return qs, vs, T, psi, ext
 
@@ -284,12 +286,9 @@ def transport_step(world: TransportWorld, s: TransportState):
     m = world.mission
     with jax.named_scope("kinematics"):
         # one FK / mass-matrix pass per step, shared by the observation, the CLIK and the DAE
-        cc = world.chain
-        qs, vs, q_o, _ = split_chain_state(s.x, K, cc.robot.nq, cc.robot.nv)
-        kin = mbd.closed.robot_kinematics(cc, qs, vs, world.current)
-        T = kin["T"]
-        psi = mbd.closed.constraint_violation_from_poses(cc, T, q_o)
-        ext = tr.arm_extension(m, qs, T)
+        qs, vs, _, _ = split_chain_state(s.x, K, world.chain.robot.nq, world.chain.robot.nv)
+        kin = mbd.closed.robot_kinematics(world.chain, qs, vs, world.current)
+        _, _, T, psi, ext = _chain_observe(world, s.x, K, kin)
         p_est, _ = tr.object_pose_from_grippers(m, T)
         x_obj = jnp.mean(p_est, axis=0)
     with jax.named_scope("comms"):

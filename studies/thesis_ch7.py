@@ -129,13 +129,18 @@ def fig_xy(path, spec, traj, i, title):
 def fig_eta(path, traj, i, title):
     """Each vehicle's eta over time (like Figs. 7.2-7.6): one row per vehicle, xyz | angles."""
     x = np.asarray(traj.x[i])
-    t = np.asarray(traj.t[i])
-    fig, axes = plt.subplots(5, 2, figsize=(12, 13), sharex=True)
-    for j in range(5):
+    _plot_eta_rows(path, np.asarray(traj.t[i]), x[..., :3], x[..., 3:6], NAMES[:x.shape[1]], title)
+
+
+def _plot_eta_rows(path, t, pos, ang, names, title):
+    """One row per vehicle: position (T, K, 3) in m | Euler angles (T, K, 3) in rad, over t (T,) s."""
+    K = pos.shape[1]
+    fig, axes = plt.subplots(K, 2, figsize=(12, 2.6 * K + 0.5), sharex=True)
+    for j in range(K):
         for k in range(3):
-            axes[j, 0].plot(t, x[:, j, k], label=ETA_LABELS[k])
-            axes[j, 1].plot(t, x[:, j, 3 + k], label=ETA_LABELS[3 + k])
-        axes[j, 0].set_ylabel(f"{NAMES[j]}\nposition [m]")
+            axes[j, 0].plot(t, pos[:, j, k], label=ETA_LABELS[k])
+            axes[j, 1].plot(t, ang[:, j, k], label=ETA_LABELS[3 + k])
+        axes[j, 0].set_ylabel(f"{names[j]}\nposition [m]")
         axes[j, 1].set_ylabel("angle [rad]")
         for a in axes[j]:
             a.grid(alpha=0.3)
@@ -256,22 +261,8 @@ def fig_7_3_eta(path, spec, traj):
     t = np.asarray(traj.t)[::every]
     qs, _, _, _ = sim.split_chain_state(x, 4, w.chain.robot.nq, w.chain.robot.nv)
     ang = np.asarray(jax.vmap(jax.vmap(euler_from_quat))(jnp.asarray(qs[..., 3:7])))
-    fig, axes = plt.subplots(4, 2, figsize=(12, 11), sharex=True)
-    for j in range(4):
-        for k in range(3):
-            axes[j, 0].plot(t, qs[:, j, k], label=ETA_LABELS[k])
-            axes[j, 1].plot(t, ang[:, j, k], label=ETA_LABELS[3 + k])
-        axes[j, 0].set_ylabel(f"I-AUV {j + 1}\nposition [m]")
-        axes[j, 1].set_ylabel("angle [rad]")
-        for a in axes[j]:
-            a.grid(alpha=0.3)
-            a.legend(fontsize=7, loc="right")
-    axes[-1, 0].set_xlabel("t [s]")
-    axes[-1, 1].set_xlabel("t [s]")
-    fig.suptitle("§7.3: eta of each I-AUV (perfect comms)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    _plot_eta_rows(path, t, qs[..., :3], ang, [f"I-AUV {j + 1}" for j in range(4)],
+                   "§7.3: eta of each I-AUV (perfect comms)")
 
 
 def run_7_3(out: Path) -> str:

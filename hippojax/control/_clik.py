@@ -205,9 +205,11 @@ def clik(p: ClikParams, obs: ClikObs, state: ClikState,
 
     kin: optional (T_e (4, 4), J (6, 6+n), L (6+n, 6+n)) at obs.q, computed by the caller for
       ``p.robot`` (e.g. :func:`hippojax.dynamics.multibody.closed.robot_kinematics`): the gripper
-      pose, the whole-body Jacobian and the lower Cholesky factor of H(q). Then nothing is
-      recomputed, and the arm's inertia with the vehicle free, H_qq - H_qb H_bb^-1 H_bq, is
-      L_qq L_qq^T (the Schur complement of a Cholesky-factored matrix): the same law to round-off.
+      pose, the whole-body Jacobian and the lower Cholesky factor of H(q); without it they are
+      computed here. The arm's inertia with the vehicle free, H_qq - H_qb H_bb^-1 H_bq, is
+      L_qq L_qq^T (the Schur complement of a Cholesky-factored matrix), and the manipulability
+      gradient comes in closed form from the same J (:func:`_null_space_gradient`; the quaternion
+      in obs.q must be a unit one).
 
     Returns:
       tau_q (n,) joint torques, N m (saturated), and the next state.
@@ -215,31 +217,22 @@ def clik(p: ClikParams, obs: ClikObs, state: ClikState,
     q, v = obs.q, obs.v
     qa, qa_dot = q[7:], v[6:]
     if kin is None:
-        T, J, quat_e = clik_error(p, q)
-    else:
-        T, J, L = kin
-        quat_e = quat_from_rotation(T[:3, :3])
+        T, J, _ = clik_error(p, q)
+        kin = (T, J, jnp.linalg.cholesky(_mb.mass_matrix(p.robot, q)))
+    T, J, L = kin
+    quat_e = quat_from_rotation(T[:3, :3])
     e = jnp.concatenate([p.K_p * (obs.p_d - T[:3, 3]), p.K_o * quaternion_error(quat_e, obs.quat_d)])
     J_veh, J_arm = J[:, :6], J[:, 6:]
     target = obs.v_d + e - J_veh @ v[:6]
     J_inv = _arm.dls_inverse(J_arm, p.damping)
     # the exact projector, not I - J_inv J with the damped J_inv: at damping 2 cm that leaks
     # ~8 % of the gradient's row-space part into the gripper motion (see the module doc)
-    if kin is None:
-        null = _arm.null_space_projector(J_arm) @ (p.k0 * _arm.manipulability_gradient(p.arm, qa))
-    else:
-        N, grad_w = _null_space_gradient(J_arm)
-        null = N @ (p.k0 * grad_w)
-    qd_ref = _arm.limit_rates(p.arm, qa, J_inv @ target + null)
+    N, grad_w = _null_space_gradient(J_arm)
+    qd_ref = _arm.limit_rates(p.arm, qa, J_inv @ target + N @ (p.k0 * grad_w))
     q_ref = jnp.clip(state.q_ref + p.dt * qd_ref, qa - p.q_band, qa + p.q_band)
     q_ref = _arm.clamp_to_limits(p.arm, q_ref)
     qdd = p.kp * (q_ref - qa) + p.kd * (qd_ref - qa_dot)
-    if kin is None:
-        H = _mb.mass_matrix(p.robot, q)
-        H_eff = H[6:, 6:] - H[6:, :6] @ jnp.linalg.solve(H[:6, :6], H[:6, 6:])
-        tau = H_eff @ qdd
-    else:
-        L_qq = L[6:, 6:]
-        tau = L_qq @ (L_qq.T @ qdd)
+    L_qq = L[6:, 6:]
+    tau = L_qq @ (L_qq.T @ qdd)
     tau = jnp.clip(tau, -p.tau_max, p.tau_max)
     return tau, ClikState(q_ref=q_ref)

@@ -134,13 +134,13 @@ def rk4_soa(coeffs, X, tau, dt):
 
 
 def to_soa(x: Array) -> tuple[Array, ...]:
-    """(N, 12) states -> 12 arrays of (N,)."""
-    return tuple(x[:, i] for i in range(x.shape[1]))
+    """(..., k) -> k arrays of (...): e.g. (N, 12) states -> 12 arrays of (N,)."""
+    return tuple(x[..., i] for i in range(x.shape[-1]))
 
 
 def from_soa(X: tuple[Array, ...]) -> Array:
-    """12 arrays of (N,) -> (N, 12)."""
-    return jnp.stack(X, axis=1)
+    """k arrays of (...) -> (..., k)."""
+    return jnp.stack(X, axis=-1)
 
 
 def rollout_soa(sv: StructuredVehicle, x0: Array, tau: Array, dt: Array | float, steps: int,

@@ -334,13 +334,13 @@ def box_clearance(centre: Array, R: Array, half: Array, c: Array, r: Array) -> A
 
 
 def transport_summary(p: TransportParams, m: TransportMission, t: Array, q_obj: Array, x_v: Array, x_ee: Array,
-                      psi: Array, tau: Array, dt: Array, arm_ext: Array | None = None) -> dict[str, Array]:
+                      psi: Array, tau: Array, dt: Array, arm_ext: Array) -> dict[str, Array]:
     """Metrics of one §7.3 run.
 
     Args:
       t: (T,) s.  q_obj: (T, 7) object pose.  x_v: (T, K, 3) vehicles.  x_ee: (T, K, 3) grippers.
       psi: (T, K, 6) closed-chain constraint violation [m, rad].  tau: (T-1, K, 6+n) commands.
-      arm_ext: (T, K) optional arm extensions |wrist - shoulder| (:func:`arm_extension`), m.
+      arm_ext: (T, K) arm extensions |wrist - shoulder| (:func:`arm_extension`), m.
 
     Returns: final/max object position error to G_d(t) (m), final object attitude error (rad),
       minimum obstacle clearance of the object (box) and of the vehicles (centre to surface), the
@@ -369,5 +369,5 @@ def transport_summary(p: TransportParams, m: TransportMission, t: Array, q_obj: 
         max_drift_position=jnp.max(pot.safe_norm(psi[..., :3])),
         max_drift_rotation=jnp.max(pot.safe_norm(psi[..., 3:])),
         control_effort=jnp.sum(tau * tau) * dt, settling_time=settle, object_error=err,
-        **({} if arm_ext is None else dict(max_arm_extension=jnp.max(arm_ext), min_arm_extension=jnp.min(arm_ext))),
+        max_arm_extension=jnp.max(arm_ext), min_arm_extension=jnp.min(arm_ext),
     )

@@ -71,15 +71,7 @@ def grasps_from(robot: MultibodyParams, qs: Array, q_obj: Array) -> tuple[Array,
 
 def constraint_violation(cc: ClosedChain, qs: Array, q_obj: Array) -> Array:
     """psi: (K, 6) [position error (m), rotation error (rad, small-angle)] in n."""
-    R_o = rotation_matrix_from_quat(q_obj[3:7])
-
-    def one(q, R_g, p_g):
-        T = end_effector_pose(cc.robot, q)
-        p_err = T[:3, 3] - (q_obj[:3] + R_o @ p_g)
-        r_err = _vee_skew(T[:3, :3] @ (R_o @ R_g).T)
-        return jnp.concatenate([p_err, r_err])
-
-    return jax.vmap(one)(qs, cc.R_g, cc.p_g)
+    return constraint_violation_from_poses(cc, jax.vmap(lambda q: end_effector_pose(cc.robot, q))(qs), q_obj)
 
 
 def _object_grasp_twist(q_obj: Array, v_obj: Array, p_g: Array) -> Array:
@@ -179,10 +171,6 @@ def accelerations(
     vdots = a_r + jnp.einsum("kij,kj->ki", Hinv_JrT, lam_k)
     vdot_o = a_o + Hinv_JoT @ lam
     return vdots, vdot_o, lam_k
-
-
-def _robot_jacobians(robot: MultibodyParams, qs: Array) -> Array:
-    return jax.vmap(lambda q: ee_kinematics(robot, q)["J"])(qs)
 
 
 def derivative(cc: ClosedChain, x: Array, taus: Array, tau_obj: Array, current: Array | None = None) -> Array:

@@ -58,6 +58,8 @@ import numpy as np
 
 from hippojax.types import Array, pytree_dataclass, static
 
+from .._structured import from_soa, to_soa
+from ._dynamics import _RK4_A, _RK4_B
 from ._params import MultibodyParams
 
 __all__ = ["MultibodySoA", "derivative_soa", "rk4_soa", "rollout_soa", "to_soa", "from_soa"]
@@ -575,8 +577,6 @@ def derivative_soa(cols: tuple[Any, ...], X: tuple[Any, ...], tau: tuple[Any, ..
     return tuple(o if not _num(o) else jnp.zeros_like(like) + o for o in out)
 
 
-_RK4_A = (0.0, 0.5, 0.5, 1.0)
-_RK4_B = (1 / 6, 1 / 3, 1 / 3, 1 / 6)
 
 
 def rk4_soa(cols, X, tau, dt, current=None, rolled: bool = True):
@@ -606,16 +606,6 @@ def rk4_soa(cols, X, tau, dt, current=None, rolled: bool = True):
     qw, qx, qy, qz = x1[3:7]
     inv = jax.lax.rsqrt(qw * qw + qx * qx + qy * qy + qz * qz)
     return (*x1[:3], qw * inv, qx * inv, qy * inv, qz * inv, *x1[7:])
-
-
-def to_soa(x: Array) -> tuple[Array, ...]:
-    """(..., k) -> k arrays of (...)."""
-    return tuple(x[..., i] for i in range(x.shape[-1]))
-
-
-def from_soa(X: tuple[Array, ...]) -> Array:
-    """k arrays of (...) -> (..., k)."""
-    return jnp.stack(X, axis=-1)
 
 
 def split_columns(cols: tuple[Any, ...]) -> tuple[tuple[float | None, ...], list[Any]]:
