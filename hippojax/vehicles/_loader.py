@@ -1,12 +1,16 @@
 """Loads a vehicle TOML (hull, rigid body, drag, thrusters) into ``VehicleParams``.
 
 The file format is the one of ``feelhippo.toml``: rigid-body values, hull geometry from
-which the added mass follows by strip theory (5.23), drag coefficients (5.24)-(5.25)
-and the thrusters of (1.32). Unknown keys are errors, so a typo is never ignored.
+which the added mass follows (``[hull] added_mass``: "strip", the strip theory (5.23) the
+thesis uses for its slender arm links, or "spheroid", Lamb's k-factors of the prolate
+spheroid with the hull's length and diameter, for a hull too short for strip theory),
+drag coefficients (5.24)-(5.25) and the thrusters of (1.32). Unknown keys are errors, so
+a typo is never ignored.
 """
 
 from __future__ import annotations
 
+import math
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -17,13 +21,15 @@ import numpy as np
 from hippojax.dynamics import ThrusterParams, VehicleParams
 from hippojax.dynamics._hydro_coeffs import cylinder_added_mass, cylinder_quadratic_damping
 
-__all__ = ["load_vehicle", "feelhippo", "vehicle_config"]
+__all__ = ["load_vehicle", "feelhippo", "vehicle_config", "spheroid_added_mass", "ADDED_MASS_MODELS"]
+
+ADDED_MASS_MODELS = ("strip", "spheroid")
 
 _SECTIONS = {
     "": {"name", "controlled_dofs", "environment", "rigid_body", "hull", "drag", "thrusters"},
     "environment": {"rho", "g"},
     "rigid_body": {"mass", "inertia_diag", "r_g", "buoyancy_ratio", "r_b"},
-    "hull": {"length", "radius"},
+    "hull": {"length", "radius", "added_mass"},
     "drag": {"C_Dx", "C_Dy", "C_Dz", "C_Mx", "C_My", "C_Mz", "linear"},
     "thrusters": {"positions", "directions", "thrust_max", "thrust_min", "time_constant"},
 }
@@ -40,6 +46,27 @@ def _check_keys(cfg: dict[str, Any], source: str) -> None:
         missing = (allowed - set(table)) if section else set()
         if missing:
             raise ValueError(f"{source}: missing key(s) {sorted(missing)} in [{section}]")
+
+
+def spheroid_added_mass(length: float, radius: float, rho: float) -> list[float]:
+    """Diagonal added mass of the prolate spheroid with semi-axes a = L/2 > b = R (Lamb's
+    k-factors; Fossen 2021, §8.4.2, approximates a cylinder-shaped AUV by it):
+    [k1 m, k2 m, k2 m, 0, k' I_y, k' I_y] with m = 4/3 pi rho a b^2 the displaced mass of the
+    spheroid and I_y = m (a^2 + b^2) / 5 its moment of inertia; roll 0 (a body of revolution
+    turning about its axis moves no fluid in potential flow, as in strip theory).
+
+    Returns:
+      [X, Y, Z, K, M, N] added mass, kg and kg m^2 (positive).
+    """
+    from hippojax.vehicles.remus100 import lamb_k_factors
+
+    a, b = 0.5 * float(length), float(radius)
+    if not a > b > 0:
+        raise ValueError(f"spheroid added mass needs length/2 > radius > 0, got length={length!r}, radius={radius!r}")
+    k1, k2, kp = lamb_k_factors(a, b)
+    m = 4.0 / 3.0 * math.pi * rho * a * b * b
+    Iy = m * (a * a + b * b) / 5.0
+    return [k1 * m, k2 * m, k2 * m, 0.0, kp * Iy, kp * Iy]
 
 
 def vehicle_config(name_or_path: str | Path) -> dict[str, Any]:
@@ -68,7 +95,11 @@ def load_vehicle(name_or_path: str | Path, dtype: Any = None) -> VehicleParams:
     env, rb, hull, drag, thr = (cfg[k] for k in ("environment", "rigid_body", "hull", "drag", "thrusters"))
     rho, g = float(env["rho"]), float(env["g"])
     mass = float(rb["mass"])
-    M_A = np.diag(cylinder_added_mass(hull["length"], hull["radius"], rho))
+    model = hull["added_mass"]
+    if model not in ADDED_MASS_MODELS:
+        raise ValueError(f"[hull] added_mass must be one of {ADDED_MASS_MODELS}, got {model!r}")
+    added = cylinder_added_mass if model == "strip" else spheroid_added_mass
+    M_A = np.diag(added(hull["length"], hull["radius"], rho))
     D_quad = np.diag(cylinder_quadratic_damping(
         hull["length"], hull["radius"], rho,
         drag["C_Dx"], drag["C_Dy"], drag["C_Dz"], drag["C_Mx"], drag["C_My"], drag["C_Mz"],

@@ -89,4 +89,6 @@ def test_clik_without_feedback_does_not_track(tracking):
     from hippojax.types import replace
 
     _, (err, _) = run(replace(p, K_p=p.K_p * 0, K_o=p.K_o * 0))
-    assert np.asarray(err).max() > 5 * _TRACKING_TOLERANCE
+    # 9.6 mm, 14 times the tracked error (0.68 mm); 10.0 mm before FeelHippo's added mass became the
+    # spheroid's (issue 4), when this bound was 5x the tolerance and held by 0.2 %
+    assert np.asarray(err).max() > 3 * _TRACKING_TOLERANCE

@@ -12,6 +12,11 @@ from hippojax.swarm import scenarios as sc
 _FORMATION_TOLERANCE = 0.05
 # §7.2 safety margin beyond the obstacle's radius: a FeelHippo hull radius plus 0.2 m.
 _OBSTACLE_MARGIN = 0.105 + 0.2
+# Issue 4: FeelHippo controls x y z yaw; roll and pitch are left to its metacentric stability (CB
+# 15 mm above CG). With strip-theory added mass the Munk moment pitched it to 0.85 rad in §7.1 and
+# §7.2 (roll 0.10 rad); with the spheroid's it peaks at 0.11 (§7.1) and 0.19 rad (§7.2), roll 0.03.
+_MAX_PITCH = 0.25
+_MAX_ROLL = 0.05
 
 
 def _metrics(spec, traj, i):
@@ -73,6 +78,14 @@ def test_7_2_avoids_obstacle_and_recovers_formation(run_7_2):
     # Desired yaw from the direction of motion: at the end every vehicle heads along G_d's velocity (north).
     yaw = np.asarray(traj.x[0, -1, :, 5])
     np.testing.assert_allclose(np.angle(np.exp(1j * yaw)), 0.0, atol=0.05)
+
+
+@pytest.mark.parametrize("which", ["7.1", "7.2"])
+def test_feelhippo_pitch_and_roll_stay_small(which, run_7_1, run_7_2):
+    _, traj = run_7_1 if which == "7.1" else run_7_2
+    ang = np.abs(np.asarray(traj.x[0, :, :, 3:5]))  # the scattered start (not the line)
+    assert ang[..., 1].max() < _MAX_PITCH, ang[..., 1].max(axis=0)
+    assert ang[..., 0].max() < _MAX_ROLL, ang[..., 0].max(axis=0)
 
 
 def test_polygon_radius_balances_forces():
