@@ -187,10 +187,16 @@ class TransportSpec:
 
 def transport_7_3(*, duration: float = 100.0, dt: float = 0.01, comms: str = "perfect", seed: int = 0,
                   dtype: Any = None, params: Any = None, method: str = "semi_implicit_euler",
-                  current: Any = (0.0, 0.0, 0.0), obstacle: Any = (4.0, 0.9, 5.0)) -> TransportSpec:
+                  current: Any = (0.0, 0.0, 0.0), obstacle: Any = (4.0, 0.9, 5.0),
+                  compensation: str = "iauv+load", pid_options: dict | None = None) -> TransportSpec:
     """§7.3: four I-AUVs at the corners of a plate carry it past a spherical obstacle
     (:mod:`hippojax.swarm.transport` for every number). Baumgarte gains alpha = beta = 10 1/s
-    (assumed: the closed-chain tests' values; beta dt = 0.1 at dt = 0.01 s)."""
+    (assumed: the closed-chain tests' values; beta dt = 0.1 at dt = 0.01 s).
+
+    ``compensation``, the model of each PID's hydrostatic compensation (5.29)
+    (:func:`hippojax.swarm.transport.iauv_hydrostatics`): "vehicle" (the vehicle alone, as
+    before issue 4's fix), "iauv" (vehicle + arm in its initial posture), "iauv+load" (also a
+    K-th of the plate's weight and buoyancy at the gripper)."""
     from hippojax import vehicles
     from hippojax.dynamics.multibody import closed
     from hippojax.sim import TransportWorld
@@ -202,8 +208,18 @@ def transport_7_3(*, duration: float = 100.0, dt: float = 0.01, comms: str = "pe
     mission, qs0 = tr.mission_7_3(robot.multibody, robot.arm, obstacle=obstacle, dtype=dtype)
     chain = closed.ClosedChain(robot=robot.multibody, obj=tr.object_plate(dtype), R_g=mission.R_g, p_g=mission.p_g,
                                alpha=jnp.asarray(10.0, dtype), beta=jnp.asarray(10.0, dtype))
+    choices = ("vehicle", "iauv", "iauv+load")
+    if compensation not in choices:
+        raise ValueError(f"transport_7_3: compensation must be one of {choices}, got {compensation!r}")
+    hydro = None
+    if compensation != "vehicle":
+        obj = chain.obj
+        share = (obj.weight[0] / qs0.shape[0], obj.buoyancy[0] / qs0.shape[0]) if compensation == "iauv+load" else (
+            0.0, 0.0)
+        hydro = tr.iauv_hydrostatics(robot.multibody, qs0[0, 7:], load=share)  # the four start alike
+    pid = tr.iauv_pid(robot.vehicle, dt, dtype, hydrostatics=hydro, **(pid_options or {}))
     world = TransportWorld(
-        chain=chain, pid=tr.iauv_pid(robot.vehicle, dt, dtype), wrench_max=robot.wrench_max,
+        chain=chain, pid=pid, wrench_max=robot.wrench_max,
         clik=ctl.ClikParams.create(robot.multibody, robot.arm, dt=dt, dtype=dtype),
         params=params if params is not None else tr.transport_params(dtype),
         mission=mission, comms=comms_setting(comms, dt, dtype), current=jnp.asarray(current, dtype),

@@ -31,6 +31,13 @@ The planner (Fig. 6.7), written once for the group and once per vehicle:
   Desired roll and pitch 0, yaw held (the angular controllers of Figs. 7.18-7.21).
 * arm i: CLIK (:mod:`hippojax.control`) towards the planned object's grasp frame i.
 
+The vehicles' PID (5.28)-(5.29), :func:`iauv_pid`: its hydrostatic compensation is that of the
+whole I-AUV, the manipulator "assimilated to a static element fixed to the body-vehicle" (§5.1.3):
+vehicle + arm in its initial posture + a quarter of the plate's weight and buoyancy at the gripper
+(:func:`iauv_hydrostatics`; the vehicle's own g(eta) alone left the arm's 0.5 N m nose-down moment
+to the PID). Its roll, pitch and yaw loops run at the hydrostatic frequency (:data:`W_ATTITUDE`),
+its integral clamps are sized from the grasp loads measured on the run (:data:`IAUV_I_MAX`).
+
 Workspace bounds (assumed). The thesis measures (6.16)-(6.17) from the vehicle to the end
 effector, with R_max "the maximum extension of the robotic arm". Measured from the vehicle's
 origin that bound does not keep the arm off its elbow singularity: the arm's mount sits 0.16 m
@@ -66,9 +73,11 @@ from .planner import saturate_velocity
 from .potentials import SwarmParams
 
 __all__ = ["TransportParams", "TransportMission", "TransportPlannerState", "K_VEHICLES", "GRIPPER_B",
-           "PLATE_SIZE", "object_plate", "initial_arm_posture", "iauv_pid", "mission_7_3", "transport_params",
+           "PLATE_SIZE", "object_plate", "initial_arm_posture", "iauv_hydrostatics", "W_ATTITUDE", "IAUV_I_MAX",
+           "iauv_pid", "mission_7_3", "transport_params",
            "object_pose_from_grippers", "arm_extension", "object_velocity", "vehicle_velocity",
-           "transport_planner_init", "transport_planner_step", "box_clearance", "transport_summary", "SETTLE_TOLERANCE"]
+           "transport_planner_init", "transport_planner_step", "box_clearance", "transport_summary", "SETTLE_TOLERANCE",
+           "attitude_summary"]
 
 K_VEHICLES = 4
 # assumed: the gripper's position in the body frame at the start (module doc), m
@@ -175,15 +184,77 @@ def initial_arm_posture(arm: _arm.ArmParams, b_p_target: Array, q_guess: Array, 
     return jax.lax.fori_loop(0, iters, body, q_guess)
 
 
-def iauv_pid(vehicle: VehicleParams, dt: float, dtype: Any = None, w: float = 0.8) -> ctl.PIDParams:
-    """6-DOF PID (5.28)-(5.29) of each I-AUV (assumed: the §7.1 design, kp = m* w^2,
-    kd = 2 m* w - D_lin, ki = kp / 10, with m* the vehicle's own rigid + added inertia and a
-    lower w = 0.8 rad/s because it carries a quarter of the plate through its arm)."""
+def iauv_hydrostatics(robot: mb.MultibodyParams, q_arm: Array, load: Any = (0.0, 0.0)) -> dict[str, Array]:
+    """The weight and buoyancy of one whole I-AUV as one rigid body: vehicle + arm frozen at
+    ``q_arm`` (n,) + a load hanging from the gripper, in the vehicle's body frame.
+
+    Thesis §5.1.3: "when the AUV is moving, the manipulator is assimilated to a static element
+    fixed to the body-vehicle"; the compensation of (5.29) is the force "opposite to the
+    resultant force between the weight and buoyancy" of that whole. All weights are parallel, so
+    W r_g = sum_i W_i r_g,i (and B r_b likewise) makes g(eta) of (1.24) with these four numbers
+    equal, for any attitude, to the sum of every body's restoring wrench at the vehicle's origin:
+    exact while the arm stays at ``q_arm``.
+
+    Args:
+      robot: the I-AUV's MultibodyParams.  q_arm: (n,) joint angles, rad.
+      load: [weight, buoyancy] (N) applied at the gripper's grasp point, e.g. a K-th of a
+        carried object's (an equal share: the K grasp points of §7.3 are symmetric about the
+        object's centre, so K equal forces balance the object's weight without a moment).
+
+    Returns:
+      dict weight, buoyancy (N), r_g, r_b ((3,) m in b), as :meth:`PIDParams.create` takes them.
+    """
+    dtype = robot.weight.dtype
+    q = jnp.concatenate([jnp.zeros(3, dtype), jnp.asarray([1.0, 0.0, 0.0, 0.0], dtype), jnp.asarray(q_arm, dtype)])
+    R, p = mb.body_transforms(robot, q)  # body frames in b (the base at the origin, level)
+    cg = p + jnp.einsum("nij,nj->ni", R, robot.r_g)
+    cb = p + jnp.einsum("nij,nj->ni", R, robot.r_b)
+    grip = mb.end_effector_pose(robot, q)[:3, 3]
+    w_l, b_l = (jnp.asarray(v, dtype) for v in load)
+    W = jnp.sum(robot.weight) + w_l
+    B = jnp.sum(robot.buoyancy) + b_l
+    return dict(weight=W, buoyancy=B, r_g=(robot.weight @ cg + w_l * grip) / W,
+                r_b=(robot.buoyancy @ cb + b_l * grip) / B)
+
+
+# The I-AUV PID's attitude loops and integral clamps (assumed; numbers measured on the §7.3 run
+# of tests/swarm/test_transport.py, 70 s at dt = 0.02 s, before the fix of issue 4):
+# * W_ATTITUDE: the compensation of (5.29) cancels the I-AUV's hydrostatic roll/pitch stiffness
+#   k_h = W z_g - B z_b = 4.2 N m/rad (vehicle, arm and a quarter of the plate), so a roll/pitch
+#   loop at the translational w = 0.8 rad/s (kp = m* w^2 = 0.37-0.44 N m/rad) was ten times softer
+#   than the vehicle left alone: the arm's and the grasp's moments (0.5 N m) tipped every vehicle
+#   to -0.4 rad, where the compensation alone passed the 1 N m pitch limit, the command sat on it
+#   (88-96 % of the time) and, with no feedback damping left, two vehicles rang at the metacentric
+#   frequency (0.37 Hz, 0.06-0.12 rad). 2.5 rad/s is that hydrostatic frequency sqrt(k_h / m*)
+#   (2.5-2.7 rad/s): the loop gives back the stiffness it removes, critically damped. Yaw gets the
+#   same: the grasp's internal forces load it with 0.25-0.29 N m, 0.3 rad of error at kp = 0.8.
+# * IAUV_I_MAX: what is left after the compensation, the grasp's internal forces, needed integral
+#   terms of up to 0.20 (roll), 0.16 (pitch) and 0.29 N m (yaw) with the clamp lifted; i_max = 1 rad s
+#   lets ki i_max = kp / 10 reach 0.36-0.79 N m, about twice that. The translational clamps (2 m s,
+#   up to 3.4-4.8 N) were not reached (0.5 m s at most).
+W_ATTITUDE = 2.5
+IAUV_I_MAX = (2.0, 2.0, 2.0, 1.0, 1.0, 1.0)
+
+
+def iauv_pid(vehicle: VehicleParams, dt: float, dtype: Any = None, w: float = 0.8, *,
+             hydrostatics: dict[str, Array] | None = None, i_max: Any = IAUV_I_MAX,
+             w_attitude: float = W_ATTITUDE) -> ctl.PIDParams:
+    """6-DOF PID (5.28)-(5.29) of each I-AUV (assumed: the §7.1 design per DOF, kp = m* w^2,
+    kd = 2 m* w - D_lin (critical damping), ki = kp / 10, with m* the vehicle's own rigid + added
+    inertia; w = 0.8 rad/s in x, y, z because the vehicle carries a quarter of the plate through its
+    arm, ``w_attitude`` in roll, pitch and yaw, and the clamps ``i_max``: :data:`W_ATTITUDE`,
+    :data:`IAUV_I_MAX` for why).
+
+    ``hydrostatics`` (:func:`iauv_hydrostatics`) is the model of the compensation tau_comp of
+    (5.29); None: the vehicle's own W, B, r_g, r_b (which leaves the arm's and the load's moments
+    to the integral)."""
     m_star = np.diag(np.asarray(vehicle.M))
-    kp = m_star * w**2
-    kd = np.maximum(2 * m_star * w - np.diag(np.asarray(vehicle.D_lin)), 0.0)
-    return ctl.PIDParams.create(kp=kp, kd=kd, ki=kp / 10, i_max=[2.0, 2.0, 2.0, 0.5, 0.5, 0.5], dt=dt, vehicle=vehicle,
-                                dofs=ctl.ALL_DOFS, dtype=dtype)
+    wv = np.array([w, w, w, w_attitude, w_attitude, w_attitude])
+    kp = m_star * wv**2
+    kd = np.maximum(2 * m_star * wv - np.diag(np.asarray(vehicle.D_lin)), 0.0)
+    model = dict(vehicle=vehicle) if hydrostatics is None else hydrostatics
+    return ctl.PIDParams.create(kp=kp, kd=kd, ki=kp / 10, i_max=i_max, dt=dt, dofs=ctl.ALL_DOFS, dtype=dtype,
+                                **model)
 
 
 def transport_params(dtype: Any = None, **overrides: Any) -> TransportParams:
@@ -370,4 +441,36 @@ def transport_summary(p: TransportParams, m: TransportMission, t: Array, q_obj: 
         max_drift_rotation=jnp.max(pot.safe_norm(psi[..., 3:])),
         control_effort=jnp.sum(tau * tau) * dt, settling_time=settle, object_error=err,
         max_arm_extension=jnp.max(arm_ext), min_arm_extension=jnp.min(arm_ext),
+    )
+
+
+def attitude_summary(t: Any, rpy: Any, yaw_d: Any, *, window: float = 20.0, start: float = 20.0,
+                     smooth: float = 5.0) -> dict[str, np.ndarray]:
+    """How well the I-AUVs hold their attitude (desired roll = pitch = 0, yaw held), per vehicle.
+
+    Host-side (NumPy) post-processing of a rollout. Args: t (T,) s; rpy (T, K, 3) roll, pitch,
+    yaw, rad; yaw_d (K,) desired yaws, rad. ``window``: the last seconds that count as steady;
+    ``start``: the oscillation is measured from this time on (after the start transient);
+    ``smooth``: the length of the centred moving mean removed before measuring it, s.
+
+    Returns (each (K,), rad): steady_roll, steady_pitch (means over the last ``window``),
+    max_abs_roll, max_abs_pitch (whole run), pitch_oscillation, roll_oscillation (half the
+    peak-to-peak of the angle minus its moving mean, from ``start`` on), max_yaw_error.
+    """
+    t, rpy = np.asarray(t), np.asarray(rpy)
+    dt = float(t[1] - t[0])
+    n = max(int(round(smooth / dt)), 1)
+
+    def detrended(a):
+        pad = np.pad(a, ((n // 2, n - 1 - n // 2), (0, 0)), mode="edge")
+        c = np.cumsum(np.concatenate([np.zeros((1, a.shape[1])), pad]), axis=0)
+        return a - (c[n:] - c[:-n]) / n
+
+    last, late = t >= t[-1] - window, t >= start
+    e_yaw = np.angle(np.exp(1j * (rpy[..., 2] - np.asarray(yaw_d)[None])))
+    osc = lambda a: 0.5 * np.ptp(detrended(a)[late], axis=0)  # noqa: E731
+    return dict(
+        steady_roll=rpy[last, :, 0].mean(0), steady_pitch=rpy[last, :, 1].mean(0),
+        max_abs_roll=np.abs(rpy[..., 0]).max(0), max_abs_pitch=np.abs(rpy[..., 1]).max(0),
+        roll_oscillation=osc(rpy[..., 0]), pitch_oscillation=osc(rpy[..., 1]), max_yaw_error=np.abs(e_yaw).max(0),
     )

@@ -6,7 +6,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from hippojax import control as ctl
 from hippojax import sim
+from hippojax.dynamics import euler_from_quat, quat_from_euler, rotation_matrix
+from hippojax.dynamics import multibody as mb
 from hippojax.swarm import scenarios as sc
 from hippojax.swarm import transport as tr
 from hippojax.types import replace
@@ -29,6 +32,18 @@ _ELBOW_REACH = 0.30
 # float32 against float64 over the whole 70 s run: the object's position to 1 mm (0.11 mm seen;
 # float32 round-off of ~1e-7 relative grows through 3500 steps of a stable closed loop)
 _FLOAT32_TOLERANCE = 1e-3
+# Issue 4: desired roll and pitch are 0 (Figs. 7.18-7.21: "the errors are very low"). Before the
+# fix every I-AUV held pitch -0.40 to -0.42 rad and roll +-0.12 to 0.15 rad over the last 20 s, its
+# pitch command on the 1 N m limit 88-96 % of the time, and two vehicles rang in pitch (half
+# peak-to-peak about the 5 s mean 0.06 and 0.12 rad); with the whole-I-AUV compensation and the
+# attitude gains of hippojax.swarm.transport this run gives |steady| <= 0.016 rad, oscillation
+# <= 0.013 rad and no saturation. The bounds: 0.05 rad (~3 deg) steady, 0.03 rad of ringing.
+_STEADY_ATTITUDE = 0.05
+_ATTITUDE_OSCILLATION = 0.03
+# yaw held at its initial value: 0.17 rad of error at worst before, 0.036 after
+_YAW_ERROR = 0.1
+# share of the steps with a roll/pitch/yaw command on its limit (0.88-0.96 in pitch before, 0 after)
+_SATURATED_SHARE = 0.01
 DURATION, DT = 70.0, 0.02
 
 
@@ -85,6 +100,66 @@ def test_constraint_drift_bounded(run):
     assert np.all(np.isfinite(np.asarray(traj.x)))
     assert m["max_drift_position"] < _DRIFT_TOLERANCE[0], m["max_drift_position"]
     assert m["max_drift_rotation"] < _DRIFT_TOLERANCE[1], m["max_drift_rotation"]
+
+
+def test_iauvs_hold_roll_and_pitch_level(run):
+    spec, traj, _, _ = run
+    w = spec.world
+    qs, _, _, _ = sim.split_chain_state(traj.x, 4, w.chain.robot.nq, w.chain.robot.nv)
+    rpy = np.asarray(jax.vmap(jax.vmap(euler_from_quat))(qs[..., 3:7]))
+    a = tr.attitude_summary(np.asarray(traj.t), rpy, np.asarray(w.mission.yaw))
+    assert np.abs(a["steady_pitch"]).max() < _STEADY_ATTITUDE, a["steady_pitch"]
+    assert np.abs(a["steady_roll"]).max() < _STEADY_ATTITUDE, a["steady_roll"]
+    assert a["pitch_oscillation"].max() < _ATTITUDE_OSCILLATION, a["pitch_oscillation"]
+    assert a["roll_oscillation"].max() < _ATTITUDE_OSCILLATION, a["roll_oscillation"]
+    assert a["max_yaw_error"].max() < _YAW_ERROR, a["max_yaw_error"]
+    # the attitude loop keeps its authority: its torques are (almost) never on the wrench limit
+    tau = np.abs(np.asarray(traj.tau[:, :, 3:6]))
+    share = np.mean(tau >= np.asarray(w.wrench_max[3:6]) * (1 - 1e-9), axis=(0, 1))
+    assert share.max() < _SATURATED_SHARE, share
+
+
+def test_whole_iauv_compensation_is_the_multibody_restoring_force():
+    # (5.29)'s tau_comp with the model of iauv_hydrostatics equals, at any attitude, the weight and
+    # buoyancy part of the multibody's bias forces on the base (C(q, 0) with no current); a load
+    # at the gripper adds its own force and moment about the origin
+    from hippojax import vehicles
+    from hippojax.control._pid import _compensation
+
+    robot = vehicles.iauv(jnp.float64).multibody
+    k = jax.random.split(jax.random.key(4), 3)
+    q_arm = jax.random.uniform(k[0], (7,), jnp.float64, -1.5, 1.5)
+    h = tr.iauv_hydrostatics(robot, q_arm)
+    pid = ctl.PIDParams.create(kp=0.0, ki=0.0, kd=0.0, i_max=0.0, dt=0.1, **h)
+    load = (3.0, 1.0)  # N: weight, buoyancy of the load
+    pid_l = ctl.PIDParams.create(kp=0.0, ki=0.0, kd=0.0, i_max=0.0, dt=0.1,
+                                 **tr.iauv_hydrostatics(robot, q_arm, load=load))
+    for rpy in jax.random.uniform(k[1], (5, 3), jnp.float64, -1.2, 1.2):
+        quat = quat_from_euler(rpy)
+        q = jnp.concatenate([jnp.asarray([1.0, -2.0, 5.0]), quat, q_arm])
+        C0 = mb.bias_forces(robot, q, jnp.zeros(robot.nv))[:6]
+        eta = jnp.concatenate([q[:3], rpy])
+        np.testing.assert_allclose(_compensation(pid, eta), C0, rtol=0, atol=1e-12 * float(jnp.sum(robot.weight)))
+        # the load: f = (W - B) R^T e_z at the gripper r (body frame): tau_comp adds -[f; r x f]
+        R = rotation_matrix(rpy)
+        q0 = jnp.concatenate([jnp.zeros(3), jnp.asarray([1.0, 0.0, 0.0, 0.0]), q_arm])
+        r = mb.end_effector_pose(robot, q0)[:3, 3]
+        f = (load[0] - load[1]) * R.T @ jnp.asarray([0.0, 0.0, 1.0])
+        np.testing.assert_allclose(_compensation(pid_l, eta) - _compensation(pid, eta),
+                                   -jnp.concatenate([f, jnp.cross(r, f)]), rtol=0, atol=1e-12)
+
+
+def test_iauv_attitude_loops_are_no_softer_than_the_hydrostatics_they_cancel():
+    # the compensation removes the I-AUV's hydrostatic roll/pitch stiffness k_h = W z_g - B z_b;
+    # the attitude loops' kp gives about as much back (at the translational w = 0.8 rad/s it was
+    # a tenth of it, and the arm's 0.5 N m tipped the vehicles to -0.4 rad)
+    spec = sc.transport_7_3(duration=0.02, dt=DT)
+    p = spec.world.pid
+    k_h = float(p.weight * p.r_g[2] - p.buoyancy * p.r_b[2])
+    assert k_h > 0  # metacentrically stable I-AUV
+    assert float(jnp.min(p.kp[3:5])) > 0.8 * k_h, (np.asarray(p.kp[3:5]), k_h)
+    with pytest.raises(ValueError, match="compensation"):
+        sc.transport_7_3(duration=0.02, dt=DT, compensation="arm")
 
 
 def test_box_clearance_exact():
