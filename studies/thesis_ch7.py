@@ -15,7 +15,8 @@ metrics.md / metrics.json, and one MCAP per perfect-comms run (hippojax.log.writ
     potential; the object's position comes from each vehicle's own gripper), batched: the
     initial configuration with the influence spheres (Figs. 7.16/7.17), the XY view with the object
     at three instants (Figs. 7.22/7.23), each vehicle's eta (Figs. 7.18-7.21), its metrics table
-    metrics_7_3.md and transport_7_3.mcap.
+    metrics_7_3.md (with the I-AUVs' steady roll/pitch, pitch oscillation and yaw error) and
+    transport_7_3.mcap. The §7.1/§7.2 table carries FeelHippo's largest roll and pitch.
 
     python studies/thesis_ch7.py [--out runs/thesis_ch7] [--sections 7.1,7.2,7.3]
 """
@@ -57,7 +58,11 @@ def run_settings(make, settings):
 def metrics_of(spec, traj, i):
     w = spec.world
     m = mt.summary(w.swarm, w.mission, traj.t[i], traj.x[i], traj.thrust[i], w.dt)
-    return {k: np.asarray(v) for k, v in m.items()}
+    out = {k: np.asarray(v) for k, v in m.items()}
+    # roll and pitch are not controlled on FeelHippo (metacentric stability only): how far they went
+    ang = np.abs(np.asarray(traj.x[i][..., 3:5]))
+    out["max_abs_roll"], out["max_abs_pitch"] = ang[..., 0].max(), ang[..., 1].max()
+    return out
 
 
 def _sphere_circle(ax, G, R, **kw):
@@ -265,6 +270,21 @@ def fig_7_3_eta(path, spec, traj):
                    "§7.3: eta of each I-AUV (perfect comms)")
 
 
+def _attitude_7_3(spec, traj):
+    """Per-vehicle attitude metrics of one §7.3 run (hippojax.swarm.transport.attitude_summary):
+    the worst vehicle's |steady roll|, |steady pitch|, pitch oscillation and yaw error go in the table."""
+    import jax.numpy as jnp
+
+    from hippojax.dynamics import euler_from_quat
+    from hippojax.swarm import transport as tr
+
+    w = spec.world
+    qs, _, _, _ = sim.split_chain_state(np.asarray(traj.x), 4, w.chain.robot.nq, w.chain.robot.nv)
+    rpy = np.asarray(jax.vmap(jax.vmap(euler_from_quat))(jnp.asarray(qs[..., 3:7])))
+    a = tr.attitude_summary(np.asarray(traj.t), rpy, np.asarray(w.mission.yaw))
+    return {k: a[k] for k in ("steady_roll", "steady_pitch", "pitch_oscillation", "max_yaw_error")}
+
+
 def run_7_3(out: Path) -> str:
     """§7.3 under the four comms settings, batched; figures, MCAP, metrics table (markdown)."""
     from hippojax import _demo
@@ -279,12 +299,15 @@ def run_7_3(out: Path) -> str:
         bar.update(1)
     head = ("| case | comms | final object error [m] | max object error [m] | object clearance [m] "
             "| vehicle clearance [m] | EE distance [m] (>= R_min) | arm extension [m] (<= R_max) "
-            "| drift [mm / mrad] | control effort | settling time (5 cm) [s] |")
-    lines = [head, "|" + "---|" * 11]
+            "| drift [mm / mrad] | control effort | settling time (5 cm) [s] "
+            "| steady roll / pitch [rad] | pitch oscillation [rad] | max yaw error [rad] |")
+    lines = [head, "|" + "---|" * 14]
     results = {}
     for i, name in enumerate(TRANSPORT_COMMS):
         tr_i = jax.tree.map(lambda a, i=i: a[i], traj)
         m = {k: np.asarray(v) for k, v in _demo.metrics(specs[i], tr_i).items()}
+        att = _attitude_7_3(specs[i], tr_i)
+        m.update({k: np.max(np.abs(v)) for k, v in att.items()})
         sw = specs[i].world.params.swarm
         lines.append(
             f"| §7.3 | {name} | {_fmt(m['final_object_error'])} | {_fmt(m['max_object_error'])} | "
@@ -292,7 +315,9 @@ def run_7_3(out: Path) -> str:
             f"{m['min_ee_distance']:.3f}-{m['max_ee_distance']:.3f} ({float(sw.R_min)}) | "
             f"{m['min_arm_extension']:.3f}-{m['max_arm_extension']:.3f} ({float(sw.R_max)}) | "
             f"{m['max_drift_position'] * 1e3:.2f} / {m['max_drift_rotation'] * 1e3:.2f} | "
-            f"{_fmt(m['control_effort'])} | {_fmt(m['settling_time'], 's')} |")
+            f"{_fmt(m['control_effort'])} | {_fmt(m['settling_time'], 's')} | "
+            f"{m['steady_roll']:.3f} / {m['steady_pitch']:.3f} | {m['pitch_oscillation']:.3f} | "
+            f"{m['max_yaw_error']:.3f} |")
         results[f"7.3 / {name}"] = {k: float(v) for k, v in m.items() if np.ndim(v) == 0}
         if i == 0:
             fig_7_3_initial(out / "fig_7_3_initial.png", specs[0], tr_i)
@@ -353,12 +378,13 @@ def main() -> None:
     fig_error(out / "fig_formation_error.png", err_rows)
 
     head = ("| case | comms | final formation error [m] | min pair distance [m] | min obstacle clearance [m] "
-            "| control effort [N² s] | settling time (5 cm) [s] | local minimum |")
-    lines = [head, "|" + "---|" * 8]
+            "| control effort [N² s] | settling time (5 cm) [s] | local minimum | max roll / pitch [rad] |")
+    lines = [head, "|" + "---|" * 9]
     for case, name, m in table:
         lines.append(f"| {case} | {name} | {_fmt(m['final_formation_error'])} | {_fmt(m['min_pair_distance'])} | "
                      f"{_fmt(m['min_obstacle_clearance'])} | {_fmt(m['control_effort'])} | "
-                     f"{_fmt(m['settling_time'], 's')} | {'yes' if m['local_minimum'] else 'no'} |")
+                     f"{_fmt(m['settling_time'], 's')} | {'yes' if m['local_minimum'] else 'no'} | "
+                     f"{m['max_abs_roll']:.3f} / {m['max_abs_pitch']:.3f} |")
     md = "\n".join(lines)
     (out / "metrics.md").write_text(md + "\n" + (f"\n{md_7_3}\n" if md_7_3 else ""))
     (out / "metrics.json").write_text(json.dumps(results, indent=1))

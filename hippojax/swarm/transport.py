@@ -450,7 +450,8 @@ def attitude_summary(t: Any, rpy: Any, yaw_d: Any, *, window: float = 20.0, star
 
     Host-side (NumPy) post-processing of a rollout. Args: t (T,) s; rpy (T, K, 3) roll, pitch,
     yaw, rad; yaw_d (K,) desired yaws, rad. ``window``: the last seconds that count as steady;
-    ``start``: the oscillation is measured from this time on (after the start transient);
+    ``start``: the oscillation is measured from this time on (after the start transient; from
+    the last ``window`` when the run is shorter);
     ``smooth``: the length of the centred moving mean removed before measuring it, s.
 
     Returns (each (K,), rad): steady_roll, steady_pitch (means over the last ``window``),
@@ -466,7 +467,8 @@ def attitude_summary(t: Any, rpy: Any, yaw_d: Any, *, window: float = 20.0, star
         c = np.cumsum(np.concatenate([np.zeros((1, a.shape[1])), pad]), axis=0)
         return a - (c[n:] - c[:-n]) / n
 
-    last, late = t >= t[-1] - window, t >= start
+    # a run shorter than start + window measures the oscillation over its last window
+    last, late = t >= t[-1] - window, t >= min(start, max(float(t[-1]) - window, float(t[0])))
     e_yaw = np.angle(np.exp(1j * (rpy[..., 2] - np.asarray(yaw_d)[None])))
     osc = lambda a: 0.5 * np.ptp(detrended(a)[late], axis=0)  # noqa: E731
     return dict(
