@@ -8,7 +8,13 @@ starts playback at 1x and counts, in the page:
 * ``rendered_frames_per_s``: animation frames in which the page issued WebGL draw calls (the
   viewer renders on demand, so an idle page ticks requestAnimationFrame without drawing; those
   ticks are not counted), over a wall-clock window read from Python;
+* ``pose_frames_per_s``: those of them that followed an upload of the vehicles' poses (a buffer
+  or texture upload of at least 12 bytes a vehicle), i.e. frames that showed the vehicles moved.
+  viser keeps rendering for 250 ms after each message, so a page can draw more frames than it
+  gets poses; this count can never exceed the pose rate the viewer sends (``pose_rate_hz``);
 * ``raf_per_s``: every requestAnimationFrame tick, drawn or not;
+* ``draw_calls_per_frame`` and ``chromium_cpu_ms_per_frame`` (CPU time of every chromium process
+  per drawn frame: what a frame costs; on 2 cores, 30 frames/s needs well under 66 ms);
 * ``pose_updates_received_per_s``: websocket frames big enough to carry 1000 poses;
 * ``server_steps_per_s``: time steps the player advanced (1x real time at 100 Hz data = 100);
 * CPU cores used by chromium's GPU process (SwiftShader) and renderer, and the load average.
@@ -44,27 +50,49 @@ CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic"
 VIEWPORT = {"width": 1024, "height": 640}
 _PROFILE_TAG = "hippojax-viewer-bench-"
 
-# Counts draw calls (any WebGL context) and, from the first frame on, rAF ticks and drawn ticks.
+# Counts draw calls (any WebGL context) and, from the first frame on, rAF ticks, drawn ticks, and drawn
+# ticks preceded by a pose upload: buffer or texture data of >= window.__hjPoseBytes bytes (every vehicle's
+# position, as points or as a batched mesh's instance data) whose content changed since that array was last
+# uploaded. (viser's label renderer re-uploads an unchanged 64 kB texture every frame; that is not a pose.)
 _INIT_JS = r"""
 (() => {
-  window.__hj = {draws: 0, raf: 0, drawn: 0};
+  window.__hj = {draws: 0, raf: 0, drawn: 0, fresh: 0, uploads: 0};
+  const minBytes = () => window.__hjPoseBytes || Infinity;
+  const sums = new WeakMap();
+  const changed = (v) => {  // a sampled checksum per typed array: did its content change?
+    const n = v.length, step = Math.max(1, Math.floor(n / 1024));
+    let h = n;
+    for (let i = 0; i < n; i += step) h = (h * 31 + v[i] * (1 + (i % 7))) % 1e15;
+    const was = sums.get(v);
+    sums.set(v, h);
+    return was !== h;
+  };
   for (const C of [window.WebGL2RenderingContext, window.WebGLRenderingContext]) {
     if (!C) continue;
     for (const m of ["drawElements", "drawArrays", "drawElementsInstanced", "drawArraysInstanced"]) {
       const f = C.prototype[m];
       if (f) C.prototype[m] = function (...a) { window.__hj.draws++; return f.apply(this, a); };
     }
+    for (const m of ["bufferData", "bufferSubData", "texImage2D", "texSubImage2D"]) {
+      const f = C.prototype[m];
+      if (f) C.prototype[m] = function (...a) {
+        const v = a.find((x) => ArrayBuffer.isView(x));
+        if (v && v.byteLength >= minBytes() && changed(v)) window.__hj.uploads++;
+        return f.apply(this, a);
+      };
+    }
   }
-  let last = 0;
+  let last = 0, lastUp = 0;
   function tick() {
     const s = window.__hj; s.raf++;
-    if (s.draws !== last) { s.drawn++; last = s.draws; }
+    if (s.draws !== last) { s.drawn++; last = s.draws; if (s.uploads !== lastUp) s.fresh++; }
+    lastUp = s.uploads;
     requestAnimationFrame(tick);
   }
   requestAnimationFrame(tick);
 })();
 """
-_COUNTS_JS = "() => [window.__hj.raf, window.__hj.drawn]"
+_COUNTS_JS = "() => [window.__hj.raf, window.__hj.drawn, window.__hj.fresh, window.__hj.draws]"
 _GL_JS = """() => { const g = document.createElement('canvas').getContext('webgl2'); if (!g) return 'no webgl2';
   const e = g.getExtension('WEBGL_debug_renderer_info'); return e ? g.getParameter(e.UNMASKED_RENDERER_WEBGL) : ''; }"""
 _CANVAS_JS = "() => [...document.querySelectorAll('canvas')].map(c => [c.width, c.height]).filter(s => s[0] > 300)"
@@ -118,12 +146,15 @@ def measure(ctx, style: str, *, n_vehicles: int = 1000, window_s: float = 5.0, w
     with Viewer(rec, vehicle_style="points" if style == "none" else style) as viewer:
         if style == "none":
             viewer._scene.vehicle_points.visible = False  # poses still stream and trigger renders
+        pose_hz = viewer._tick_hz()
         page = ctx.new_page()
         page.set_default_timeout(120_000)
         errors: list[str] = []
         frames: list[tuple[float, int]] = []
         page.on("pageerror", lambda e: errors.append(str(e)))
         page.on("websocket", lambda ws: ws.on("framereceived", lambda p: frames.append((time.perf_counter(), len(p)))))
+        # An upload of every vehicle's position (float32 x 3) or more is a pose upload.
+        page.add_init_script(f"window.__hjPoseBytes = {n_vehicles * 3 * 4};")
         page.add_init_script(_INIT_JS)
         # Pixel ratio pinned to 1: viser otherwise lowers the drawing-buffer resolution when frames are
         # slow (AdaptiveDpr), which would make a slow scene look faster on a smaller canvas.
@@ -132,10 +163,11 @@ def measure(ctx, style: str, *, n_vehicles: int = 1000, window_s: float = 5.0, w
         viewer.play(speed=1.0)
         page.wait_for_timeout(warm_s * 1e3)  # shaders compiled, the first frames landed, steady playback
         load0 = os.getloadavg()[0]
-        c0, (r0, d0), i0, t0, n0 = _cpu_by_process_type(), page.evaluate(_COUNTS_JS), viewer.time_index, \
+        c0, (r0, d0, f0, g0), i0, t0, n0 = _cpu_by_process_type(), page.evaluate(_COUNTS_JS), viewer.time_index, \
             time.perf_counter(), len(frames)  # fmt: skip
         page.wait_for_timeout(window_s * 1e3)
-        c1, (r1, d1), i1, t1 = _cpu_by_process_type(), page.evaluate(_COUNTS_JS), viewer.time_index, time.perf_counter()
+        c1, (r1, d1, f1, g1), i1, t1 = _cpu_by_process_type(), page.evaluate(_COUNTS_JS), viewer.time_index, \
+            time.perf_counter()  # fmt: skip
         viewer.pause()
         gl = page.evaluate(_GL_JS)
         canvas = page.evaluate(_CANVAS_JS)
@@ -148,15 +180,22 @@ def measure(ctx, style: str, *, n_vehicles: int = 1000, window_s: float = 5.0, w
     # A frame of 1000 poses carries >= 1000 * 3 float32; smaller websocket frames are GUI traffic.
     big = sum(1 for t, n in frames[n0:] if t <= t1 and n >= n_vehicles * 3 * 4)
     cpu = {k: round((c1.get(k, 0.0) - c0.get(k, 0.0)) / wall, 2) for k in sorted(c1)}
+    drawn = d1 - d0
     return {
         "vehicle_style": style,
         "vehicles": n_vehicles,
-        "rendered_frames_per_s": round((d1 - d0) / wall, 1),
+        "rendered_frames_per_s": round(drawn / wall, 1),
+        # Drawn frames that followed a pose upload: frames showing new poses (<= the pose rate).
+        "pose_frames_per_s": round((f1 - f0) / wall, 1),
         "raf_per_s": round((r1 - r0) / wall, 1),
+        "draw_calls_per_frame": round((g1 - g0) / max(drawn, 1), 1),
+        "pose_rate_hz": pose_hz,
         "pose_updates_received_per_s": round(big / wall, 1),
         "server_steps_per_s": round(i_adv / wall, 1),
         "window_s": round(wall, 2),
         "cpu_cores": cpu,
+        # Chromium's CPU time (all its processes) per drawn frame: what a frame costs, whatever the load.
+        "chromium_cpu_ms_per_frame": round(1e3 * sum(cpu.values()) * wall / max(drawn, 1), 1),
         "canvas_px": canvas[0] if canvas else None,
         "webgl_renderer": gl,
         "page_errors": errors,
@@ -196,7 +235,9 @@ def run(sizes=None, steps: int = 0, repeats: int = 3, *, styles=("points", "hull
                         r = measure(ctx, style, n_vehicles=n, window_s=window_s, screenshot=shot)
                         runs.setdefault((style, n), []).append(r)
                         print(f"  {style:6s} N={n}: {r['rendered_frames_per_s']:5.1f} frames/s rendered, "
+                              f"{r['pose_frames_per_s']:5.1f} with new poses, "
                               f"{r['pose_updates_received_per_s']:5.1f} pose updates/s, "
+                              f"{r['chromium_cpu_ms_per_frame']:5.1f} ms chromium CPU/frame, "
                               f"load {r['load_average_1min']}", file=sys.stderr, flush=True)  # fmt: skip
         finally:
             ctx.close()
@@ -204,20 +245,25 @@ def run(sizes=None, steps: int = 0, repeats: int = 3, *, styles=("points", "hull
     rows = []
     for (style, n), rs in runs.items():
         fps = [r["rendered_frames_per_s"] for r in rs]
-        rows.append({
-            "name": f"viewer/{style}",
-            "batch": n,
-            "steps": 0,
-            "vehicle_style": style,
-            "vehicles": n,
-            "rendered_frames_per_s": statistics.median(fps),
-            "rendered_frames_per_s_max": max(fps),
-            "pose_updates_received_per_s": statistics.median(r["pose_updates_received_per_s"] for r in rs),
-            "server_steps_per_s": statistics.median(r["server_steps_per_s"] for r in rs),
-            "load_average_1min": [r["load_average_1min"] for r in rs],
-            "page_errors": sum((r["page_errors"] for r in rs), []),
-            "repeats": rs,
-        })
+        rows.append(
+            {
+                "name": f"viewer/{style}",
+                "batch": n,
+                "steps": 0,
+                "vehicle_style": style,
+                "vehicles": n,
+                "rendered_frames_per_s": statistics.median(fps),
+                "rendered_frames_per_s_max": max(fps),
+                "pose_frames_per_s": statistics.median(r["pose_frames_per_s"] for r in rs),
+                "pose_rate_hz": rs[0]["pose_rate_hz"],
+                "chromium_cpu_ms_per_frame": statistics.median(r["chromium_cpu_ms_per_frame"] for r in rs),
+                "pose_updates_received_per_s": statistics.median(r["pose_updates_received_per_s"] for r in rs),
+                "server_steps_per_s": statistics.median(r["server_steps_per_s"] for r in rs),
+                "load_average_1min": [r["load_average_1min"] for r in rs],
+                "page_errors": sum((r["page_errors"] for r in rs), []),
+                "repeats": rs,
+            }
+        )
     return rows
 
 
@@ -243,7 +289,8 @@ def main(argv=None) -> int:
         print(f"wrote {path}", file=sys.stderr)
     for r in rows:
         print(f"{r['name']:14s} N={r['vehicles']}: {r['rendered_frames_per_s']:5.1f} frames/s rendered (median of "
-              f"{len(r['repeats'])}, max {r['rendered_frames_per_s_max']}), "
+              f"{len(r['repeats'])}, max {r['rendered_frames_per_s_max']}), {r['pose_frames_per_s']} with new poses "
+              f"(poses sent {r['pose_rate_hz']:.0f}/s), "
               f"{r['pose_updates_received_per_s']} pose updates/s, load {r['load_average_1min']}")  # fmt: skip
     return 0
 
