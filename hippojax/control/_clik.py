@@ -43,11 +43,11 @@ from __future__ import annotations
 
 from typing import Any
 
-import jax
 import jax.numpy as jnp
 
 from hippojax.dynamics import arm as _arm
 from hippojax.dynamics import multibody as _mb
+from hippojax.dynamics import smallmat as _sm
 from hippojax.dynamics.arm import ArmParams
 from hippojax.dynamics.multibody import MultibodyParams
 from hippojax.types import Array, check_leaves, pytree_dataclass
@@ -186,11 +186,11 @@ def _null_space_gradient(J_arm: Array) -> tuple[Array, Array]:
     Returns: N (n, n) = I - Q Q^T (as :func:`hippojax.dynamics.arm.null_space_projector`), grad (n,).
     """
     n = J_arm.shape[1]
-    Q, R = jnp.linalg.qr(J_arm.T)  # (n, 6), (6, 6)
+    Q, R = _sm.qr(J_arm.T)  # (n, 6), (6, 6)
     N = jnp.eye(n, dtype=J_arm.dtype) - Q @ Q.T
     w = jnp.prod(jnp.abs(jnp.diagonal(R)))
     # w J^+ = Q (w R^-T); w R^-1 stays finite where R_ii -> 0 only through the product, as autodiff's
-    P = Q @ jax.scipy.linalg.solve_triangular(R, jnp.eye(R.shape[0], dtype=R.dtype), lower=False).T  # (n, 6)
+    P = Q @ _sm.solve_upper(R, jnp.eye(R.shape[0], dtype=R.dtype)).T  # (n, 6)
     J_lin, z = J_arm[:3].T, J_arm[3:].T  # (n, 3)
     g = jnp.cross(J_lin, P[:, :3]) + jnp.cross(z, P[:, 3:])
     h = jnp.cross(P[:, :3], z)
@@ -218,7 +218,7 @@ def clik(p: ClikParams, obs: ClikObs, state: ClikState,
     qa, qa_dot = q[7:], v[6:]
     if kin is None:
         T, J, _ = clik_error(p, q)
-        kin = (T, J, jnp.linalg.cholesky(_mb.mass_matrix(p.robot, q)))
+        kin = (T, J, _sm.cholesky(_mb.mass_matrix(p.robot, q)))
     T, J, L = kin
     quat_e = quat_from_rotation(T[:3, :3])
     e = jnp.concatenate([p.K_p * (obs.p_d - T[:3, 3]), p.K_o * quaternion_error(quat_e, obs.quat_d)])

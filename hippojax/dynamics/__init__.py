@@ -4,6 +4,7 @@ Imports nothing else of hippojax (DESIGN.md: one direction of imports). Write fo
 vehicle, then ``jax.vmap`` over vehicles and scenarios.
 """
 
+from hippojax.dynamics import _smallmat as smallmat  # noqa: F401  (public sub-namespace)
 from hippojax.dynamics import _thrusters as thrusters  # noqa: F401  (public sub-namespace)
 from hippojax.dynamics import arm as arm
 from hippojax.dynamics import multibody as multibody

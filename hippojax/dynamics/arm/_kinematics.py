@@ -13,6 +13,7 @@ import jax.numpy as jnp
 
 from hippojax.types import Array
 
+from .. import _smallmat as _sm
 from ._params import ArmParams
 
 __all__ = [
@@ -128,7 +129,9 @@ def dls_inverse(J: Array, damping: Array) -> Array:
     """
     m = J.shape[0]
     A = J @ J.T + damping**2 * jnp.eye(m, dtype=J.dtype)
-    return J.T @ jnp.linalg.solve(A, jnp.eye(m, dtype=J.dtype))
+    # A is symmetric positive definite (k > 0): a Cholesky, written out (``_smallmat``) so that a
+    # batch of arms needs no library call; J^T A^-1 = (A^-1 J)^T
+    return _sm.cho_solve(_sm.cholesky(A), J).T
 
 
 def manipulability(arm: ArmParams, q: Array) -> Array:

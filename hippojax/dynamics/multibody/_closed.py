@@ -28,6 +28,7 @@ import jax.numpy as jnp
 
 from hippojax.types import Array, pytree_dataclass
 
+from .. import _smallmat as sm
 from .._kinematics import rotation_matrix_from_quat, skew
 from ._dynamics import bias_forces, ee_kinematics, end_effector_pose, end_effector_twist, mass_matrix, qdot, rk4_rolled
 from ._params import MultibodyParams
@@ -103,7 +104,7 @@ def robot_kinematics(cc: ClosedChain, qs: Array, vs: Array, current: Array | Non
     robot = cc.robot
     kin = jax.vmap(lambda q, v: ee_kinematics(robot, q, v))(qs, vs)
     kin["H"] = jax.vmap(lambda q: mass_matrix(robot, q))(qs)
-    kin["L"] = jnp.linalg.cholesky(kin["H"])
+    kin["L"] = sm.cholesky(kin["H"])
     kin["C"] = jax.vmap(lambda q, v: bias_forces(robot, q, v, current))(qs, vs)
     return kin
 
@@ -154,22 +155,23 @@ def accelerations(
     Jv = kin["twist"] - jnp.concatenate([u_o[None, :] + jnp.cross(w_o[None, :], r_g),
                                          jnp.broadcast_to(w_o, (K, 3))], axis=1)
     gamma = -Jdot_v - 2 * cc.alpha * Jv - cc.beta**2 * psi  # (K, 6)
-    L_o = jnp.linalg.cholesky(H_o)
+    L_o = sm.cholesky(H_o)
     # one triangular solve pair per body on the stacked right-hand sides [J^T, tau - C]
-    sol_r = jax.vmap(lambda Lk, b: jax.scipy.linalg.cho_solve((Lk, True), b))(
-        L, jnp.concatenate([jnp.swapaxes(J_r, 1, 2), rhs[:, :, None]], axis=2))  # (K, 13, 7)
+    sol_r = sm.cho_solve(L, jnp.concatenate([jnp.swapaxes(J_r, 1, 2), rhs[:, :, None]], axis=2))  # (K, 13, 7)
     Hinv_JrT, a_r = sol_r[:, :, :6], sol_r[:, :, 6]
     Jo_all = J_o.reshape(K * 6, 6)  # (6K, 6)
-    sol_o = jax.scipy.linalg.cho_solve((L_o, True), jnp.concatenate([Jo_all.T, rhs_o[:, None]], axis=1))
+    sol_o = sm.cho_solve(L_o, jnp.concatenate([Jo_all.T, rhs_o[:, None]], axis=1))
     Hinv_JoT, a_o = sol_o[:, :-1], sol_o[:, -1]  # (6, 6K), (6,)
-    # Schur complement A = J H^-1 J^T: block-diagonal robot part plus the dense object part
-    A_r = jnp.einsum("kij,kjl->kil", J_r, Hinv_JrT)  # (K, 6, 6)
-    A = Jo_all @ Hinv_JoT + jax.scipy.linalg.block_diag(*[A_r[k] for k in range(K)])
-    b = gamma.reshape(-1) - (jnp.einsum("kij,kj->ki", J_r, a_r).reshape(-1) + Jo_all @ a_o)
-    lam = jnp.linalg.solve(A, b)  # (6K,)
+    # Schur complement A = J H^-1 J^T: block-diagonal robot part plus the dense object part;
+    # symmetric positive definite while the grasp Jacobian has full row rank, so a Cholesky
+    A_r = sm.matmul(J_r, Hinv_JrT)  # (K, 6, 6)
+    A = sm.matmul(Jo_all, Hinv_JoT) + jax.scipy.linalg.block_diag(*[A_r[k] for k in range(K)])
+    Ja = jnp.sum(J_r * a_r[:, None, :], axis=2).reshape(-1) + jnp.sum(Jo_all * a_o[None, :], axis=1)
+    b = gamma.reshape(-1) - Ja
+    lam = sm.cho_solve(sm.cholesky(A), b[:, None])[:, 0]  # (6K,)
     lam_k = lam.reshape(K, 6)
-    vdots = a_r + jnp.einsum("kij,kj->ki", Hinv_JrT, lam_k)
-    vdot_o = a_o + Hinv_JoT @ lam
+    vdots = a_r + jnp.sum(Hinv_JrT * lam_k[:, None, :], axis=2)
+    vdot_o = a_o + jnp.sum(Hinv_JoT * lam[None, :], axis=1)
     return vdots, vdot_o, lam_k
 
 

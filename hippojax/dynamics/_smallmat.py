@@ -1,0 +1,121 @@
+"""Linear algebra of small matrices (n <= ~30) as plain elementwise code, for huge batches.
+
+``jnp.linalg.cholesky``, ``solve``, ``qr`` and ``solve_triangular`` lower to one library call
+each (LAPACK on the CPU, cuSOLVER / cuBLAS batched kernels on the GPU). A batched call on
+millions of 6x6 or 13x13 matrices is a kernel of its own that XLA cannot fuse with its
+neighbours, and the batched library kernels are tuned for fewer, larger matrices. The functions
+here write the same factorisations as Python-unrolled column (or row) sweeps of multiplies and
+sums over the trailing matrix axes: under ``vmap`` they become elementwise and reduce fusions over
+the batch, which XLA fuses with the code around them, and they are differentiable by ordinary
+autodiff. One sweep step per column keeps the traced program small (n steps, not n^2 scalars).
+
+Every function takes leading batch axes (``...``) as well as being vmappable. They assume what
+their names say (symmetric positive definite for the Cholesky, full column rank for the QR) and
+do not pivot: use them where the structure guarantees it (mass matrices, J H^-1 J^T of a full-rank
+constraint Jacobian, damped normal equations), not for general solves.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from hippojax.types import Array
+
+__all__ = ["cholesky", "cho_solve", "solve_lower", "solve_upper", "qr", "matmul"]
+
+
+def matmul(a: Array, b: Array) -> Array:
+    """a @ b for (..., m, k) x (..., k, n) as a multiply and a sum (a fusible reduce, not a GEMM)."""
+    return jnp.sum(a[..., :, :, None] * b[..., None, :, :], axis=-2)
+
+
+def cholesky(A: Array) -> Array:
+    """Lower Cholesky factor L (..., n, n) of a symmetric positive definite A (..., n, n), L L^T = A.
+
+    Reads A's lower triangle only. Not pivoted: a matrix that is not positive definite gives NaN
+    on the diagonal (as ``jnp.linalg.cholesky``)."""
+    n = A.shape[-1]
+    cols: list[Array] = []  # column j of L, rows j..n-1
+    for j in range(n):
+        s = A[..., j:, j]
+        if j:
+            Lj = jnp.stack([c[..., j - k:] for k, c in enumerate(cols)], axis=-1)  # (..., n-j, j): L[j:, :j]
+            s = s - jnp.sum(Lj * Lj[..., :1, :], axis=-1)
+        d = jnp.sqrt(s[..., 0])
+        cols.append(jnp.concatenate([d[..., None], s[..., 1:] / d[..., None]], axis=-1))
+    zeros = jnp.zeros(A.shape[:-2], A.dtype)
+    return jnp.stack([jnp.concatenate([jnp.broadcast_to(zeros[..., None], A.shape[:-2] + (j,)), c], axis=-1)
+                      if j else c for j, c in enumerate(cols)], axis=-1)
+
+
+def solve_lower(L: Array, B: Array) -> Array:
+    """X (..., n, m) with L X = B, L (..., n, n) lower triangular (forward substitution)."""
+    n = L.shape[-1]
+    rows: list[Array] = []
+    for i in range(n):
+        r = B[..., i, :]
+        if i:
+            r = r - jnp.sum(L[..., i, :i, None] * jnp.stack(rows, axis=-2), axis=-2)
+        rows.append(r / L[..., i, i, None])
+    return jnp.stack(rows, axis=-2)
+
+
+def solve_upper(U: Array, B: Array) -> Array:
+    """X (..., n, m) with U X = B, U (..., n, n) upper triangular (back substitution)."""
+    n = U.shape[-1]
+    rows: list[Array] = []  # rows n-1, n-2, ... of X
+    for i in range(n - 1, -1, -1):
+        r = B[..., i, :]
+        if rows:
+            r = r - jnp.sum(U[..., i, i + 1:, None] * jnp.stack(rows[::-1], axis=-2), axis=-2)
+        rows.append(r / U[..., i, i, None])
+    return jnp.stack(rows[::-1], axis=-2)
+
+
+def cho_solve(L: Array, B: Array) -> Array:
+    """X (..., n, m) with L L^T X = B, from the lower Cholesky factor L (..., n, n)."""
+    return solve_upper(jnp.swapaxes(L, -1, -2), solve_lower(L, B))
+
+
+def qr(A: Array) -> tuple[Array, Array]:
+    """Reduced QR of a tall A (..., m, n), m >= n, by Householder reflections: Q (..., m, n) with
+    orthonormal columns, R (..., n, n) upper triangular, A = Q R.
+
+    The reflector of column k maps it onto -sign(a_kk) |a_k| e_k (the cancellation-free sign), so
+    R's diagonal may be negative; |R_kk| is the k-th column's distance from the span of the ones
+    before it. A zero column gives a zero reflector (R_kk = 0), never a NaN: the square root takes
+    a floor of the dtype's smallest normal number."""
+    m, n = A.shape[-2], A.shape[-1]
+    tiny = jnp.finfo(A.dtype).tiny
+    cols = [A[..., :, j] for j in range(n)]  # working columns (..., m)
+    vs, betas, diag = [], [], []
+    for k in range(n):
+        x = cols[k][..., k:]
+        sq = jnp.sum(x * x, axis=-1)
+        norm = jnp.sqrt(jnp.maximum(sq, tiny))
+        sign = jnp.where(x[..., 0] >= 0, 1.0, -1.0).astype(A.dtype)
+        alpha = -sign * norm
+        v = jnp.concatenate([(x[..., 0] - alpha)[..., None], x[..., 1:]], axis=-1)
+        vtv = jnp.sum(v * v, axis=-1)
+        beta = jnp.where(vtv > tiny, 2.0 / jnp.maximum(vtv, tiny), 0.0)
+        vs.append(v)
+        betas.append(beta)
+        diag.append(jnp.where(sq > 0, alpha, 0.0))
+        for j in range(k + 1, n):
+            c = cols[j][..., k:]
+            c = c - (beta * jnp.sum(v * c, axis=-1))[..., None] * v
+            cols[j] = jnp.concatenate([cols[j][..., :k], c], axis=-1)
+    zeros = jnp.zeros(A.shape[:-2], A.dtype)
+    R = jnp.stack([jnp.stack([cols[j][..., i] if i < j else (diag[j] if i == j else zeros) for j in range(n)],
+                             axis=-1) for i in range(n)], axis=-2)
+    # Q = H_0 H_1 ... H_{n-1} [e_0 .. e_{n-1}]: apply the reflectors to each unit column, last first
+    qcols = []
+    eye = jnp.eye(m, n, dtype=A.dtype)
+    for j in range(n):
+        q = jnp.broadcast_to(eye[:, j], A.shape[:-2] + (m,))
+        for k in range(min(j, n - 1), -1, -1):  # H_k leaves e_j alone for k > j
+            t = q[..., k:]
+            t = t - (betas[k] * jnp.sum(vs[k] * t, axis=-1))[..., None] * vs[k]
+            q = jnp.concatenate([q[..., :k], t], axis=-1)
+        qcols.append(q)
+    return jnp.stack(qcols, axis=-1), R
