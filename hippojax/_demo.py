@@ -8,14 +8,18 @@ Baumgarte), all in one ``lax.scan`` (:func:`hippojax.sim.transport_simulate`;
 :mod:`hippojax.swarm.transport` for every number). Prints the metrics, writes the run as an
 MCAP (``runs/demo.mcap``: vehicles, arm links and the plate as bodies; the obstacle and the
 influence spheres of Fig. 7.16 as spheres; open it with ``hippojax view``) and a PNG like
-Fig. 7.23. float64 (x64 is switched on for the demo only): in float32 the closed chain's Schur
-complement (the plate's 263 kg heave added mass beside 70 g wrist housings) loses the grasp and
-the run goes non-finite within seconds.
+Fig. 7.23. float64 by default (x64 is switched on for the demo only); ``--float32`` stays within
+0.1 mm of it over the 70 s run (tests/swarm/test_transport.py).
+
+Most of a first run's time is XLA compiling the closed loop (~25 s on a 2-core CPU). The demo
+keeps JAX's persistent compilation cache in ``~/.cache/hippojax/jax`` (``HIPPOJAX_CACHE=DIR`` moves
+it, ``HIPPOJAX_CACHE=off`` turns it off), so a second run loads the compiled loop instead.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -26,7 +30,7 @@ VEHICLE_NAMES = [f"iauv{k + 1}" for k in range(4)]
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duration", type=float, default=90.0, help="simulated seconds (default 90)")
     parser.add_argument("--dt", type=float, default=0.02, help="control and integration step, s (default 0.02)")
-    parser.add_argument("--float32", action="store_true", help="simulate in float32 (diverges: for benchmarking)")
+    parser.add_argument("--float32", action="store_true", help="simulate in float32 (default float64)")
     parser.add_argument("--out", default="runs", help="folder for demo.mcap and demo.png (default runs/)")
 
 
@@ -186,6 +190,18 @@ def plot_xy(path: Path, spec, traj, title: str = "§7.3 cooperative transport: X
     return path
 
 
+def compilation_cache() -> str | None:
+    """Turns on JAX's persistent compilation cache (module doc); returns its folder, or None if off."""
+    import jax
+
+    path = os.environ.get("HIPPOJAX_CACHE", os.path.join(os.path.expanduser("~"), ".cache", "hippojax", "jax"))
+    if path.strip().lower() in ("", "0", "off", "none", "false"):
+        return None
+    jax.config.update("jax_compilation_cache_dir", path)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    return path
+
+
 def run(args: argparse.Namespace) -> int:
     import jax
     import jax.numpy as jnp
@@ -193,6 +209,7 @@ def run(args: argparse.Namespace) -> int:
     from hippojax.log import write_run
 
     jax.config.update("jax_enable_x64", True)
+    compilation_cache()
     dtype = jnp.float32 if args.float32 else jnp.float64
     t0 = time.perf_counter()
     spec, traj, m, wall, steps = simulate(args.duration, args.dt, dtype)

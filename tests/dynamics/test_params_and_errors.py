@@ -99,9 +99,12 @@ def test_feelhippo_values_and_provenance():
     np.testing.assert_allclose(np.diag(p.inertia), [0.6832, 0.5707, 1.1413])
     np.testing.assert_allclose(p.buoyancy / p.weight, 1.01)
     np.testing.assert_allclose(p.mass, 25.0)
-    # strip theory (5.23) with L = 0.35, R = 0.105, rho = 1025
-    base = np.pi * 1025 * 0.105**2 * 0.35
-    np.testing.assert_allclose(np.diag(p.M_A), [0.1 * base, base, base, 0, base * 0.35**2 / 12, base * 0.35**2 / 12])
+    # Lamb's prolate spheroid, a = L/2 = 0.175, b = R = 0.105, rho = 1025 (feelhippo.toml [hull], issue 4)
+    from hippojax.vehicles.remus100 import lamb_k_factors
+    k1, k2, kp = lamb_k_factors(0.175, 0.105)
+    m = 4 / 3 * np.pi * 1025 * 0.175 * 0.105**2
+    Iy = m * (0.175**2 + 0.105**2) / 5
+    np.testing.assert_allclose(np.diag(p.M_A), [k1 * m, k2 * m, k2 * m, 0, kp * Iy, kp * Iy])
     assert p.controlled_dofs == (0, 1, 2, 5)
     B = np.asarray(p.thrusters.B)
     np.testing.assert_allclose(B[3:5], 0.0, atol=1e-15)  # no roll or pitch authority (4 DOFs)
