@@ -146,6 +146,7 @@ def measure(ctx, style: str, *, n_vehicles: int = 1000, window_s: float = 5.0, w
     with Viewer(rec, vehicle_style="points" if style == "none" else style) as viewer:
         if style == "none":
             viewer._scene.vehicle_points.visible = False  # poses still stream and trigger renders
+            viewer._scene.nose_points.visible = False
         pose_hz = viewer._tick_hz()
         page = ctx.new_page()
         page.set_default_timeout(120_000)

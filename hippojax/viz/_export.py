@@ -81,7 +81,7 @@ def _record_bytes(viser, rec: RunRecord, max_frames: int, speed: float) -> bytes
     with quiet():
         server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     try:
-        add_world(server)
+        add_world(server, rec.n_vehicles)
         scene = SceneRecord(server, rec)
         aim_camera(server, scene)
         rel = (rec.t_ns - rec.t_ns[0]) * 1e-9

@@ -21,9 +21,11 @@ __all__ = [
     "SceneRecord",
     "add_world",
     "aim_camera",
+    "axes_segments",
     "check_record",
     "path_segments",
     "surface_grid",
+    "world_in_lines",
 ]
 
 ROOT = "/ned"
@@ -38,14 +40,18 @@ PATHS_SHOWN_MAX_VEHICLES = 50
 _INFLUENCE_OPACITY = 0.22
 _OBSTACLE_OPACITY = 0.9
 _BODY_SHAPES = ("cylinder", "box", "sphere")
-# "hulls": batched meshes. "points": each vehicle as two points on its x axis, tail in its colour and
-# the nose lighter, so heading still reads. A software renderer (SwiftShader) pays ~2-5 us per point
-# or triangle, whatever its size on screen: 5 points a vehicle cost ~25 ms a frame at 1000 vehicles, 2 ~10.
+# "hulls": batched meshes. "points": each vehicle one point at its position, in its colour; the
+# NOSES_MAX vehicles nearest the camera also get a smaller, lighter point at the nose (+x in b), so
+# heading reads where it can be seen (a level of detail: every vehicle of a swarm up to NOSES_MAX).
+# A software renderer (SwiftShader) pays ~5 us per point or triangle, whatever its size on screen
+# (1024x640, antialiased): a second point on each of 1000 vehicles cost ~10 ms of a ~60 ms frame.
 VEHICLE_STYLES = ("hulls", "points")
-_POINTS_PER_VEHICLE = 2
+NOSES_MAX = 200
+_NOSE_SIZE = 0.6  # nose point diameter / body point diameter
 # Above this many vehicles the hulls are drawn in 16 triangles each (``hull_mesh_low``), not 108,
 # with toon shading. The GUI says so ("Large swarm" note).
 LOW_POLY_HULLS_ABOVE = 200
+_AXES_LENGTH_M = 0.5
 
 
 def check_record(rec: RunRecord, where: str = "record") -> None:
@@ -139,11 +145,22 @@ class SceneRecord:
             # Big swarms: toon shading (no environment-map lighting per pixel), ~1.5x faster in software.
             material="toon3" if self.low_poly else "standard",
         )
+        self.camera_n: np.ndarray | None = None  # where the camera is, in n (m); picks the noses
+        self.nose_idx = np.arange(min(rec.n_vehicles, NOSES_MAX))
         self.vehicle_points = scene.add_point_cloud(
             f"{base}/vehicle_points",
-            _vehicle_points(eta0),
-            colors=_point_colors(self.colors),
+            eta0[:, :3].astype(np.float32),
+            colors=self.colors,
             point_size=2.0 * g.HULL_RADIUS_M,
+            point_shape="circle",
+            precision="float32",
+            visible=vehicle_style == "points",
+        )
+        self.nose_points = scene.add_point_cloud(
+            f"{base}/vehicle_noses",
+            _nose_points(eta0[self.nose_idx]),
+            colors=_nose_colors(self.colors[self.nose_idx]),
+            point_size=_NOSE_SIZE * 2.0 * g.HULL_RADIUS_M,
             point_shape="circle",
             precision="float32",
             visible=vehicle_style == "points",
@@ -211,7 +228,8 @@ class SceneRecord:
                 self.vehicles.batched_positions = eta[:, :3].astype(np.float32)
                 self.vehicles.batched_wxyzs = g.eta_to_wxyz(eta).astype(np.float32)
             else:
-                self.vehicle_points.points = _vehicle_points(eta)
+                self.vehicle_points.points = eta[:, :3].astype(np.float32)
+                self._pose_noses(eta)
             for grp in self.body_groups:
                 grp.handle.batched_positions = np.array([np.asarray(b.position)[i] for b in grp.bodies], np.float32)
                 grp.handle.batched_wxyzs = np.array([np.asarray(b.quat_wxyz)[i] for b in grp.bodies], np.float32)
@@ -228,24 +246,48 @@ class SceneRecord:
             self.show(self.index)
             self.vehicles.visible = style == "hulls"
             self.vehicle_points.visible = style == "points"
+            self.nose_points.visible = style == "points"
+
+    def set_camera(self, camera_n: np.ndarray | None) -> bool:
+        """Where the camera is, (3,) in n, m (None: unknown); the nearest vehicles get noses from the next pose.
+
+        Returns whether the set of vehicles with a nose changes (the caller may re-show the frame).
+        """
+        self.camera_n = None if camera_n is None else np.asarray(camera_n, np.float64).reshape(3)
+        return not np.array_equal(self._nose_choice(self.rec.eta[max(self.index, 0)]), self.nose_idx)
+
+    def _nose_choice(self, eta: np.ndarray) -> np.ndarray:
+        """Indices (sorted) of the vehicles drawn with a nose: all up to NOSES_MAX, else the nearest the camera."""
+        n = self.rec.n_vehicles
+        if n <= NOSES_MAX or self.camera_n is None:
+            return self.nose_idx
+        d2 = np.sum((eta[:, :3] - self.camera_n) ** 2, axis=1)
+        return np.sort(np.argpartition(d2, NOSES_MAX - 1)[:NOSES_MAX])
+
+    def _pose_noses(self, eta: np.ndarray) -> None:
+        idx = self._nose_choice(eta)
+        if not np.array_equal(idx, self.nose_idx):
+            self.nose_idx = idx
+            self.nose_points.colors = _nose_colors(self.colors[idx])
+        self.nose_points.points = _nose_points(eta[idx])
 
     def vehicle_poses(self) -> tuple[np.ndarray, np.ndarray]:
         """What was last sent for the vehicles: positions (N, 3) in n, m; n_q_b (N, 4) wxyz.
 
-        In "points" style the position is the centre of each vehicle's points and the
-        attitude is recovered from their axis (yaw and pitch; roll is not drawn).
+        In "points" style the attitude is recovered from each nose point (yaw and pitch; roll is
+        not drawn); vehicles drawn without a nose (beyond the NOSES_MAX nearest the camera) get NaN.
         """
         if self.vehicle_style == "hulls":
             return np.array(self.vehicles.batched_positions, np.float64), np.array(
                 self.vehicles.batched_wxyzs, np.float64
             )
-        p = np.asarray(self.vehicle_points.points, np.float64).reshape(self.rec.n_vehicles, _POINTS_PER_VEHICLE, 3)
-        axis = p[:, -1] - p[:, 0]
-        psi = np.arctan2(axis[:, 1], axis[:, 0])
-        theta = np.arctan2(-axis[:, 2], np.hypot(axis[:, 0], axis[:, 1]))
-        eta = np.zeros((len(p), 6))
-        eta[:, 4], eta[:, 5] = theta, psi
-        return p.mean(1), g.eta_to_wxyz(eta)
+        p = np.asarray(self.vehicle_points.points, np.float64)
+        axis = np.asarray(self.nose_points.points, np.float64) - p[self.nose_idx]
+        eta = np.full((len(p), 6), np.nan)
+        eta[self.nose_idx, 3] = 0.0
+        eta[self.nose_idx, 4] = np.arctan2(-axis[:, 2], np.hypot(axis[:, 0], axis[:, 1]))
+        eta[self.nose_idx, 5] = np.arctan2(axis[:, 1], axis[:, 0])
+        return p, g.eta_to_wxyz(eta)
 
     def set_paths_visible(self, visible: bool) -> None:
         if self.paths is not None:
@@ -270,6 +312,8 @@ class SceneRecord:
     def remove(self) -> None:
         for h in [
             self.vehicles,
+            self.vehicle_points,
+            self.nose_points,
             self.paths,
             *(x.handle for x in self.body_groups),
             *(x.handle for x in self.sphere_groups),
@@ -278,21 +322,17 @@ class SceneRecord:
                 h.remove()
 
 
-def _point_colors(colors: np.ndarray) -> np.ndarray:
-    """(N * K, 3) uint8: each vehicle's colour from tail to nose, the nose blended halfway to white."""
-    w = np.linspace(0.0, 0.5, _POINTS_PER_VEHICLE)[None, :, None]
-    c = colors[:, None, :].astype(np.float64) * (1 - w) + 255.0 * w
-    return c.round().astype(np.uint8).reshape(-1, 3)
+def _nose_colors(colors: np.ndarray) -> np.ndarray:
+    """(K, 3) uint8: each vehicle's colour blended halfway to white, for its nose point."""
+    return (colors.astype(np.float64) * 0.5 + 127.5).round().astype(np.uint8)
 
 
-def _vehicle_points(eta: np.ndarray) -> np.ndarray:
-    """(N * K, 3) float32 points in n: K per vehicle, evenly along its body x axis over the hull length."""
+def _nose_points(eta: np.ndarray) -> np.ndarray:
+    """(K, 3) float32 points in n: each vehicle's nose, half a hull length ahead along its body x axis."""
     q = g.eta_to_wxyz(eta)
     w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
     b_x_in_n = np.stack([1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)], axis=1)  # n_R_b[:, 0]
-    s = np.linspace(-0.5, 0.5, _POINTS_PER_VEHICLE) * g.HULL_LENGTH_M
-    pts = eta[:, None, :3] + s[None, :, None] * b_x_in_n[:, None, :]
-    return pts.reshape(-1, 3).astype(np.float32)
+    return (eta[:, :3] + 0.5 * g.HULL_LENGTH_M * b_x_in_n).astype(np.float32)
 
 
 def _body_scale(b: Body) -> tuple[float, float, float]:
@@ -315,15 +355,32 @@ def _safe(kind: str) -> str:
     return "".join(ch if ch.isalnum() or ch == "_" else "_" for ch in kind) or "sphere"
 
 
-def add_world(server) -> None:
-    """The root that makes NED read the right way up, with labelled N/E/D axes at the origin."""
+def world_in_lines(n_vehicles: int) -> bool:
+    """Whether the N/E/D axes are drawn as lines in the surface grid's node (big swarms) or as viser's frame mesh.
+
+    viser's frame is a sphere and three cylinders, ~1150 triangles; a software renderer pays per
+    triangle whatever its size on screen, so for a big swarm the axes are three lines drawn with the
+    grid, one draw call for both.
+    """
+    return n_vehicles > LOW_POLY_HULLS_ABOVE
+
+
+def add_world(server, n_vehicles: int = 0) -> None:
+    """The root that makes NED read the right way up, with labelled N/E/D axes at the origin.
+
+    n_vehicles: the run's vehicle count; above LOW_POLY_HULLS_ABOVE the axes are left to
+    ``aim_camera``, which draws them as lines with the surface grid (``world_in_lines``).
+    """
     scene = server.scene
     # No shadows: nothing here casts one (every mesh is cast_shadow=False), yet the default light's
     # cascaded shadow maps were still rendered and sampled every frame; on a software renderer that
     # more than doubled the cost of a frame with the grid in view.
     scene.configure_default_lights(enabled=True, cast_shadow=False)
     scene.add_frame(ROOT, show_axes=False, wxyz=g.NED_ROOT_WXYZ)
-    scene.add_frame(f"{ROOT}/axes", axes_length=0.5, axes_radius=0.01)
+    if world_in_lines(n_vehicles):
+        scene.add_frame(f"{ROOT}/axes", show_axes=False)
+    else:
+        scene.add_frame(f"{ROOT}/axes", axes_length=_AXES_LENGTH_M, axes_radius=0.01)
     for name, p in (("N", (0.6, 0.0, 0.0)), ("E", (0.0, 0.6, 0.0)), ("D", (0.0, 0.0, 0.6))):
         scene.add_label(f"{ROOT}/axes/{name}", name, position=p)
 
@@ -331,7 +388,8 @@ def add_world(server) -> None:
 def aim_camera(server, scene: SceneRecord) -> None:
     """Initial camera: from the south-west and above (in n: -x, -y, -z), seeing the whole run.
 
-    Also lays the sea-surface grid (z = 0 in n) under the run's footprint.
+    Also lays the sea-surface grid (z = 0 in n) under the run's footprint; for a big swarm
+    (``world_in_lines``) the N/E/D axes are drawn in the same node.
     """
     lo, hi = scene.bounds()
     center = 0.5 * (lo + hi)
@@ -344,9 +402,25 @@ def aim_camera(server, scene: SceneRecord) -> None:
     size = float(np.ceil(1.2 * span))
     cell = max(0.5, float(10 ** np.floor(np.log10(size / 4))))
     pts, cols = surface_grid(center[:2], size, cell)
+    if world_in_lines(scene.rec.n_vehicles):
+        ap, ac = axes_segments()
+        pts, cols = np.concatenate([pts, ap]), np.concatenate([cols, ac])
     # Thin screen-space lines, not viser's add_grid: its full-plane grid shader cost the software
     # (SwiftShader) renderer ~25 ms a frame at 1024x640, about as much as the whole rest of a frame.
     server.scene.add_line_segments(f"{ROOT}/surface", pts, cols, thickness=1.0, thickness_units="screen")
+    scene.set_camera(g.ned_to_world(np.asarray(cam.position, np.float64)))  # world -> n: the same half turn
+    scene.show(scene.index)
+
+
+def axes_segments(length: float = _AXES_LENGTH_M) -> tuple[np.ndarray, np.ndarray]:
+    """The N, E, D axes of n from the origin as three segments, coloured like viser's frame (x red, y green, z blue).
+
+    Returns points (3, 2, 3) float32 m in n and colors (3, 2, 3) uint8.
+    """
+    pts = np.zeros((3, 2, 3), np.float32)
+    pts[np.arange(3), 1, np.arange(3)] = length
+    cols = np.repeat(np.array([[204, 0, 0], [0, 204, 0], [0, 0, 204]], np.uint8)[:, None, :], 2, axis=1)
+    return pts, cols
 
 
 def surface_grid(center_xy: np.ndarray, size: float, cell: float) -> tuple[np.ndarray, np.ndarray]:

@@ -21,9 +21,11 @@ import numpy as np
 
 from hippojax.log._record import RunRecord
 
+from ._geometry import ned_to_world
 from ._quiet import quiet
 from ._scene import (
     LOW_POLY_HULLS_ABOVE,
+    NOSES_MAX,
     PATHS_SHOWN_MAX_VEHICLES,
     VEHICLE_STYLES,
     SceneRecord,
@@ -36,12 +38,13 @@ __all__ = ["Viewer", "serve", "as_records"]
 
 _log = logging.getLogger(__name__)
 
-# Playback ticks at most this often; a tick sends one frame of poses when the index changed.
+# Playback ticks at most this often; a tick sends one frame of poses when the index changed. The same
+# for big swarms: the page applies only the newest poses of each frame (viser merges the updates that
+# queued up), so poses it cannot draw cost it only their decoding, and a lower rate would cap the
+# frames that show motion below what the page can draw (at 30/s, below the issue's 30 frames/s).
 _TICK_HZ = 60.0
-# Above LARGE_SWARM vehicles: poses go out at most 30 times a second (what a software renderer can
-# draw; decoding frames it cannot show only steals its CPU), and hulls are low-poly (_scene).
+# Above LARGE_SWARM vehicles hulls are low-poly and the world's axes are lines (_scene).
 LARGE_SWARM = LOW_POLY_HULLS_ABOVE
-_TICK_HZ_LARGE = 30.0
 # While playing, the time slider and the clock follow at this rate, not every frame: each GUI update
 # re-renders React panels in the page (~2-5 ms of its main thread on a slow CPU).
 _GUI_FOLLOW_HZ = 4.0
@@ -71,13 +74,14 @@ class Viewer:
 
     records: one RunRecord or a list of them, one per scenario of a batched run.
     host: interface to bind, 127.0.0.1 by default. port: None picks a free port.
-    vehicle_style: "hulls" (batched meshes), "points" (a few points per vehicle; far
-    cheaper to draw on software renderers), or "auto": hulls up to 200 vehicles, then points.
-    The GUI's "Vehicles as" box switches at any time.
+    vehicle_style: "hulls" (batched meshes), "points" (a point per vehicle, and a lighter nose point
+    on the 200 nearest the camera; far cheaper to draw on software renderers), or "auto": hulls up
+    to 200 vehicles, then points. The GUI's "Vehicles as" box switches at any time.
     Large swarms (more than 200 vehicles) are drawn for speed, and the GUI says so: hulls in 16
-    triangles with toon shading (``_geometry.hull_mesh_low``), poses sent 30 times a second; paths
-    start hidden above 50 vehicles. Whatever the count, the slider and clock follow playback at 4 Hz.
-    ``python -m hippojax._bench.viewer`` measures frames/s in chromium.
+    triangles with toon shading (``_geometry.hull_mesh_low``), noses only near the camera (the
+    camera a client moved last), the N/E/D axes as lines; paths start hidden above 50 vehicles.
+    Whatever the count, poses go out up to 60 times a second and the slider and clock follow
+    playback at 4 Hz. ``python -m hippojax._bench.viewer`` measures frames/s in chromium.
     The server runs in background threads; ``close()`` stops it (also on ``with``).
     """
 
@@ -113,7 +117,9 @@ class Viewer:
         self.server.gui.configure_theme(control_width="large")
         self._scenario = 0
         self._play_t = 0.0  # playback clock, seconds since the record's first sample
-        add_world(self.server)
+        self._camera_n: np.ndarray | None = None  # the last camera a client moved, in n (picks the noses)
+        self.server.on_client_connect(self._watch_camera)
+        add_world(self.server, self._records[0].n_vehicles)
         self._scene: SceneRecord | None = None
         self._build_gui()
         self._load_scenario(0, reset_camera=True)
@@ -351,6 +357,14 @@ class Viewer:
             if self._scene is not None:
                 self._scene.set_paths_visible(self._gui_paths.value)
 
+    def _watch_camera(self, client) -> None:
+        @client.camera.on_update
+        def _(cam) -> None:
+            with self._lock:
+                self._camera_n = ned_to_world(np.asarray(cam.position, np.float64))  # world -> n: one half turn
+                if self._scene is not None and self._scene.set_camera(self._camera_n) and not self.playing:
+                    self._scene.show(self._scene.index)  # paused: move the noses now (playback does it anyway)
+
     def _show(self, i: int, *, gui: bool = True) -> None:
         with self._lock:
             if self._scene is None:
@@ -370,6 +384,8 @@ class Viewer:
             )
             if reset_camera:
                 aim_camera(self.server, self._scene)
+            elif self._camera_n is not None:
+                self._scene.set_camera(self._camera_n)
             i = int(np.clip(index, 0, rec.n_steps - 1))
             self._gui_time.max = max(1, rec.n_steps - 1)
             self._play_t = self._rel_s(i)
@@ -501,15 +517,16 @@ class Viewer:
                 _log.exception("playback tick failed")
 
     def _tick_hz(self) -> float:
-        return _TICK_HZ_LARGE if self.record.n_vehicles > LARGE_SWARM else _TICK_HZ
+        return _TICK_HZ
 
 
 def large_swarm_note(n_vehicles: int) -> str:
     """The GUI's note on what the viewer trims for a big swarm, so nobody mistakes it for the data."""
     return (
         f"*Large swarm ({n_vehicles} > {LARGE_SWARM} vehicles), drawn for speed:* hulls in 16 triangles, "
-        f"toon-shaded; points: 2 a vehicle (nose lighter); paths off above {PATHS_SHOWN_MAX_VEHICLES} "
-        f"(the box shows them); poses sent {_TICK_HZ_LARGE:.0f}/s, slider {_GUI_FOLLOW_HZ:.0f}/s while playing."
+        f"toon-shaded; points: 1 a vehicle, a lighter nose on the {NOSES_MAX} nearest the camera; "
+        f"paths off above {PATHS_SHOWN_MAX_VEHICLES} (the box shows them); axes as lines; "
+        f"poses sent {_TICK_HZ:.0f}/s, slider {_GUI_FOLLOW_HZ:.0f}/s while playing."
     )
 
 

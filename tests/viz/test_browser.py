@@ -19,7 +19,7 @@ from _records import transport_record
 from conftest import RUNS, open_page
 from PIL import Image
 
-from hippojax.viz import Viewer, export_static
+from hippojax.viz import Viewer, export_static, ned_to_world
 
 # The viser client connects in ~1-4 s on a quiet 2-core machine, but took > 30 s at load average 10.
 _CONNECT_S = 90.0
@@ -199,4 +199,26 @@ def test_1000_vehicles_play_in_chromium(browser_context, style):
     assert r["server_steps_per_s"] > 0, r  # the player advanced
     assert r["pose_updates_received_per_s"] > 0, r  # 1000-pose frames reached the page
     assert r["rendered_frames_per_s"] > 0, r  # and it drew while they arrived
+    assert r["pose_frames_per_s"] > 0, r  # frames that showed the vehicles moved
     assert r["canvas_px"] == [1024, 640], r  # at the full viewport, pixel ratio 1
+
+
+def test_noses_follow_the_browser_camera(browser_context):
+    """A big swarm's nose points go to the vehicles nearest the camera the page reports."""
+    from _records import swarm_record
+
+    rec = swarm_record(n_vehicles=300, n_steps=5)
+    with Viewer(rec) as viewer:
+        page, errors = open_page(browser_context, viewer.url)
+        client = _wait(lambda: next(iter(viewer.server.get_clients().values()), None), _CONNECT_S, "the page")
+        page.wait_for_selector("text=Time step", timeout=_CONNECT_S * 1e3)
+        far_n = rec.eta[0, :, :3].max(0) + np.array([5.0, 5.0, -5.0])  # beyond the swarm's NE corner, above it
+        client.camera.position = tuple(ned_to_world(far_n))  # the page moves its camera and reports it back
+        _wait(lambda: viewer._camera_n is not None and np.abs(viewer._camera_n - far_n).max() < 0.01, 30,
+              "the page to report the moved camera")  # fmt: skip
+        sc = viewer._scene
+        d = np.linalg.norm(rec.eta[sc.index, :, :3] - far_n, axis=1)
+        _wait(lambda: d[sc.nose_idx].max() <= np.delete(d, sc.nose_idx).min(), 10, "the noses to move")
+        np.testing.assert_allclose(sc.vehicle_poses()[0], rec.eta[sc.index, :, :3], atol=1e-5)
+        page.close()
+        assert errors == [], errors

@@ -22,7 +22,7 @@ from hippojax.log import McapLogWriter, write_run
 from hippojax.log._record import Body, RunRecord, Sphere
 from hippojax.viz import Viewer, cli, eta_to_wxyz, export_static, ned_to_world
 from hippojax.viz import _geometry as g
-from hippojax.viz._scene import surface_grid
+from hippojax.viz._scene import NOSES_MAX, _nose_colors, axes_segments, surface_grid, world_in_lines
 
 ROOT = Path(__file__).resolve().parents[2]
 # Poses travel as float32 to the browser: ~1e-7 relative on metres-scale values.
@@ -168,10 +168,55 @@ def test_auto_style_picks_points_for_big_swarms():
         assert big._scene.low_poly and not small._scene.low_poly
         assert big._gui_large.visible and not small._gui_large.visible
         assert "300 > 200" in big._gui_large.content and "16 triangles" in big._gui_large.content
-        assert big._tick_hz() == 30.0 and small._tick_hz() == 60.0
-        assert len(big._scene.vehicle_points.points) == 2 * 300
-        c = big._scene.vehicle_points.colors.reshape(300, 2, 3).astype(int)
-        assert (c[:, 1] >= c[:, 0]).all() and (c[:, 1] > c[:, 0]).any()  # the nose is the lighter point
+        # Poses go out at the same rate whatever the count: a lower rate would cap the frames that show motion.
+        assert big._tick_hz() == small._tick_hz() == 60.0
+        sc = big._scene
+        assert len(sc.vehicle_points.points) == 300 and len(sc.nose_points.points) == NOSES_MAX
+        np.testing.assert_allclose(sc.vehicle_points.points, big.record.eta[sc.index, :, :3], atol=_F32_TOL)
+        # The nose is the lighter point, in the vehicle's own colour.
+        body = sc.vehicle_points.colors.astype(int)[sc.nose_idx]
+        nose = sc.nose_points.colors.astype(int)
+        assert (nose >= body).all() and (nose > body).any()
+        # The big swarm's axes are lines in the surface node (no frame mesh); the small run keeps viser's frame.
+        assert world_in_lines(300) and not world_in_lines(4)
+        nodes_big, nodes_small = big.server.scene._handle_from_node_name, small.server.scene._handle_from_node_name
+        assert not nodes_big["/ned/axes"].show_axes and nodes_small["/ned/axes"].show_axes
+        ap, _ = axes_segments()
+        seg_big, seg_small = nodes_big["/ned/surface"].points, nodes_small["/ned/surface"].points
+        np.testing.assert_allclose(seg_big[-3:], ap)  # the three axes close the grid's segments
+        np.testing.assert_allclose(seg_small[..., 2], 0.0)  # the small run's surface node is only the grid
+
+
+def test_noses_go_to_the_vehicles_nearest_the_camera():
+    rec = swarm_record(n_vehicles=300, n_steps=5)
+    with Viewer(rec) as v:
+        sc = v._scene
+        eta = rec.eta[sc.index]
+        for cam in (np.array([-5.0, -5.0, -4.0]), np.array([30.0, 30.0, -2.0])):
+            sc.set_camera(cam)
+            sc.show(sc.index)
+            d = np.linalg.norm(eta[:, :3] - cam, axis=1)
+            assert len(sc.nose_idx) == NOSES_MAX
+            assert d[sc.nose_idx].max() <= np.delete(d, sc.nose_idx).min()  # the nearest, and only them
+            # Each nose is half a hull ahead of its vehicle, along the heading.
+            psi = eta[sc.nose_idx, 5]
+            ahead = np.stack([np.cos(psi), np.sin(psi), np.zeros_like(psi)], 1) * 0.5 * g.HULL_LENGTH_M
+            np.testing.assert_allclose(sc.nose_points.points, eta[sc.nose_idx, :3] + ahead, atol=_F32_TOL)
+            np.testing.assert_allclose(sc.nose_points.colors, _nose_colors(sc.colors[sc.nose_idx]), atol=0)
+        # Poses: attitude where a nose was drawn, NaN where not (it was not sent).
+        p, q = v.vehicle_poses()
+        np.testing.assert_allclose(p, eta[:, :3], atol=_F32_TOL)
+        has = np.zeros(300, bool)
+        has[sc.nose_idx] = True
+        assert np.isfinite(q[has]).all() and np.isnan(q[~has]).all()
+        np.testing.assert_allclose(np.abs(np.sum(q[has] * eta_to_wxyz(eta[has]), 1)), 1.0, atol=1e-5)
+
+
+def test_axes_segments_are_n_e_d():
+    pts, cols = axes_segments(0.5)
+    np.testing.assert_allclose(pts[:, 0], 0.0)
+    np.testing.assert_allclose(pts[:, 1], 0.5 * np.eye(3))  # N, E, D in n
+    assert cols[0, 0].argmax() == 0 and cols[1, 0].argmax() == 1 and cols[2, 0].argmax() == 2  # red, green, blue
 
 
 def test_scenarios_switch_with_their_vehicle_counts(viewer):
