@@ -356,13 +356,21 @@ def _safe(kind: str) -> str:
 
 
 def world_in_lines(n_vehicles: int) -> bool:
-    """Whether the N/E/D axes are drawn as lines in the surface grid's node (big swarms) or as viser's frame mesh.
+    """Whether the world is drawn for speed (big swarms): axes as lines, camera near plane beyond 1 m.
 
     viser's frame is a sphere and three cylinders, ~1150 triangles; a software renderer pays per
     triangle whatever its size on screen, so for a big swarm the axes are three lines drawn with the
-    grid, one draw call for both.
+    grid, one draw call for both. For the near plane see ``BIG_SWARM_NEAR_M``.
     """
     return n_vehicles > LOW_POLY_HULLS_ABOVE
+
+
+# viser draws its background-image quad 1 m in front of the camera in every frame, even with no image
+# set (its shader then discards every pixel): a full-screen pass that cost SwiftShader ~20 ms of a
+# ~50 ms frame at 1024x640 with the vehicles hidden. With the near plane beyond 1 m the quad is clipped
+# before it is rasterised. A big swarm spans tens of metres; the price is that nothing closer than
+# this to the camera is drawn. Small runs keep viser's default (0.01 m), for close-ups of an arm.
+BIG_SWARM_NEAR_M = 1.05
 
 
 def add_world(server, n_vehicles: int = 0) -> None:
@@ -389,7 +397,8 @@ def aim_camera(server, scene: SceneRecord) -> None:
     """Initial camera: from the south-west and above (in n: -x, -y, -z), seeing the whole run.
 
     Also lays the sea-surface grid (z = 0 in n) under the run's footprint; for a big swarm
-    (``world_in_lines``) the N/E/D axes are drawn in the same node.
+    (``world_in_lines``) the N/E/D axes are drawn in the same node and the near plane is
+    ``BIG_SWARM_NEAR_M``.
     """
     lo, hi = scene.bounds()
     center = 0.5 * (lo + hi)
@@ -399,6 +408,8 @@ def aim_camera(server, scene: SceneRecord) -> None:
     cam.look_at = tuple(float(x) for x in c_w)
     cam.position = tuple(float(x) for x in c_w + np.array([-0.6, 0.6, 0.55]) * span)
     cam.far = max(1000.0, 20.0 * span)
+    if world_in_lines(scene.rec.n_vehicles):
+        cam.near = BIG_SWARM_NEAR_M
     size = float(np.ceil(1.2 * span))
     cell = max(0.5, float(10 ** np.floor(np.log10(size / 4))))
     pts, cols = surface_grid(center[:2], size, cell)

@@ -24,6 +24,7 @@ from hippojax.log._record import RunRecord
 from ._geometry import ned_to_world
 from ._quiet import quiet
 from ._scene import (
+    BIG_SWARM_NEAR_M,
     LOW_POLY_HULLS_ABOVE,
     NOSES_MAX,
     PATHS_SHOWN_MAX_VEHICLES,
@@ -79,7 +80,8 @@ class Viewer:
     to 200 vehicles, then points. The GUI's "Vehicles as" box switches at any time.
     Large swarms (more than 200 vehicles) are drawn for speed, and the GUI says so: hulls in 16
     triangles with toon shading (``_geometry.hull_mesh_low``), noses only near the camera (the
-    camera a client moved last), the N/E/D axes as lines; paths start hidden above 50 vehicles.
+    camera a client moved last), the N/E/D axes as lines, the camera's near plane at 1.05 m (which
+    skips a full-screen pass of viser's, ``_scene.BIG_SWARM_NEAR_M``); paths start hidden above 50.
     Whatever the count, poses go out up to 60 times a second and the slider and clock follow
     playback at 4 Hz. ``python -m hippojax._bench.viewer`` measures frames/s in chromium.
     The server runs in background threads; ``close()`` stops it (also on ``with``).
@@ -526,6 +528,7 @@ def large_swarm_note(n_vehicles: int) -> str:
         f"*Large swarm ({n_vehicles} > {LARGE_SWARM} vehicles), drawn for speed:* hulls in 16 triangles, "
         f"toon-shaded; points: 1 a vehicle, a lighter nose on the {NOSES_MAX} nearest the camera; "
         f"paths off above {PATHS_SHOWN_MAX_VEHICLES} (the box shows them); axes as lines; "
+        f"nothing nearer the camera than {BIG_SWARM_NEAR_M} m is drawn; "
         f"poses sent {_TICK_HZ:.0f}/s, slider {_GUI_FOLLOW_HZ:.0f}/s while playing."
     )
 

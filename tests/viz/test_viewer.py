@@ -22,7 +22,7 @@ from hippojax.log import McapLogWriter, write_run
 from hippojax.log._record import Body, RunRecord, Sphere
 from hippojax.viz import Viewer, cli, eta_to_wxyz, export_static, ned_to_world
 from hippojax.viz import _geometry as g
-from hippojax.viz._scene import NOSES_MAX, _nose_colors, axes_segments, surface_grid, world_in_lines
+from hippojax.viz._scene import BIG_SWARM_NEAR_M, NOSES_MAX, _nose_colors, axes_segments, surface_grid, world_in_lines
 
 ROOT = Path(__file__).resolve().parents[2]
 # Poses travel as float32 to the browser: ~1e-7 relative on metres-scale values.
@@ -185,6 +185,9 @@ def test_auto_style_picks_points_for_big_swarms():
         seg_big, seg_small = nodes_big["/ned/surface"].points, nodes_small["/ned/surface"].points
         np.testing.assert_allclose(seg_big[-3:], ap)  # the three axes close the grid's segments
         np.testing.assert_allclose(seg_small[..., 2], 0.0)  # the small run's surface node is only the grid
+        # The big swarm's near plane clips viser's background quad (1 m ahead); small runs keep the default.
+        assert big.server.initial_camera.near == BIG_SWARM_NEAR_M > 1.0
+        assert small.server.initial_camera.near < 0.1
 
 
 def test_noses_go_to_the_vehicles_nearest_the_camera():
