@@ -13,15 +13,23 @@ Every function takes leading batch axes (``...``) as well as being vmappable. Th
 their names say (symmetric positive definite for the Cholesky, full column rank for the QR) and
 do not pivot: use them where the structure guarantees it (mass matrices, J H^-1 J^T of a full-rank
 constraint Jacobian, damped normal equations), not for general solves.
+
+On the CPU the sweeps buy nothing (LAPACK on a 13x13 matrix is as fast) and cost compile time
+(the §7.3 loop compiled in 43 s instead of 23 s on a 2-core CPU), so :func:`cholesky`,
+:func:`solve_lower`, :func:`solve_upper`, :func:`cho_solve` and :func:`qr` choose per platform
+at lowering (``jax.lax.platform_dependent``): the library call on the CPU, the sweep elsewhere.
+The sweeps themselves are ``cholesky_sweep`` etc., tested against the library in float64.
 """
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 
 from hippojax.types import Array
 
-__all__ = ["cholesky", "cho_solve", "solve_lower", "solve_upper", "qr", "matmul"]
+__all__ = ["cholesky", "cho_solve", "solve_lower", "solve_upper", "qr", "matmul", "cholesky_sweep",
+           "solve_lower_sweep", "solve_upper_sweep", "qr_sweep"]
 
 
 def matmul(a: Array, b: Array) -> Array:
@@ -29,7 +37,7 @@ def matmul(a: Array, b: Array) -> Array:
     return jnp.sum(a[..., :, :, None] * b[..., None, :, :], axis=-2)
 
 
-def cholesky(A: Array) -> Array:
+def cholesky_sweep(A: Array) -> Array:
     """Lower Cholesky factor L (..., n, n) of a symmetric positive definite A (..., n, n), L L^T = A.
 
     Reads A's lower triangle only. Not pivoted: a matrix that is not positive definite gives NaN
@@ -48,7 +56,7 @@ def cholesky(A: Array) -> Array:
                       if j else c for j, c in enumerate(cols)], axis=-1)
 
 
-def solve_lower(L: Array, B: Array) -> Array:
+def solve_lower_sweep(L: Array, B: Array) -> Array:
     """X (..., n, m) with L X = B, L (..., n, n) lower triangular (forward substitution)."""
     n = L.shape[-1]
     rows: list[Array] = []
@@ -60,7 +68,7 @@ def solve_lower(L: Array, B: Array) -> Array:
     return jnp.stack(rows, axis=-2)
 
 
-def solve_upper(U: Array, B: Array) -> Array:
+def solve_upper_sweep(U: Array, B: Array) -> Array:
     """X (..., n, m) with U X = B, U (..., n, n) upper triangular (back substitution)."""
     n = U.shape[-1]
     rows: list[Array] = []  # rows n-1, n-2, ... of X
@@ -72,12 +80,7 @@ def solve_upper(U: Array, B: Array) -> Array:
     return jnp.stack(rows[::-1], axis=-2)
 
 
-def cho_solve(L: Array, B: Array) -> Array:
-    """X (..., n, m) with L L^T X = B, from the lower Cholesky factor L (..., n, n)."""
-    return solve_upper(jnp.swapaxes(L, -1, -2), solve_lower(L, B))
-
-
-def qr(A: Array) -> tuple[Array, Array]:
+def qr_sweep(A: Array) -> tuple[Array, Array]:
     """Reduced QR of a tall A (..., m, n), m >= n, by Householder reflections: Q (..., m, n) with
     orthonormal columns, R (..., n, n) upper triangular, A = Q R.
 
@@ -119,3 +122,37 @@ def qr(A: Array) -> tuple[Array, Array]:
             q = jnp.concatenate([q[..., :k], t], axis=-1)
         qcols.append(q)
     return jnp.stack(qcols, axis=-1), R
+
+
+# --- the public functions: the library call on the CPU, the sweep elsewhere (module doc) ------------
+
+
+def _tri_lib(lower: bool):
+    return lambda T, B: jax.lax.linalg.triangular_solve(T, B, left_side=True, lower=lower)
+
+
+def cholesky(A: Array) -> Array:
+    """Lower Cholesky factor of a symmetric positive definite A (..., n, n) (:func:`cholesky_sweep`)."""
+    return jax.lax.platform_dependent(A, cpu=jnp.linalg.cholesky,
+                                      default=cholesky_sweep)
+
+
+def solve_lower(L: Array, B: Array) -> Array:
+    """X (..., n, m) with L X = B, L lower triangular (:func:`solve_lower_sweep`)."""
+    return jax.lax.platform_dependent(L, B, cpu=_tri_lib(True), default=solve_lower_sweep)
+
+
+def solve_upper(U: Array, B: Array) -> Array:
+    """X (..., n, m) with U X = B, U upper triangular (:func:`solve_upper_sweep`)."""
+    return jax.lax.platform_dependent(U, B, cpu=_tri_lib(False), default=solve_upper_sweep)
+
+
+def cho_solve(L: Array, B: Array) -> Array:
+    """X (..., n, m) with L L^T X = B, from the lower Cholesky factor L (..., n, n)."""
+    return solve_upper(jnp.swapaxes(L, -1, -2), solve_lower(L, B))
+
+
+def qr(A: Array) -> tuple[Array, Array]:
+    """Reduced QR of a tall A (..., m, n) (:func:`qr_sweep`; LAPACK's geqrf uses the same sign
+    convention, so both give the same Q and R up to round-off)."""
+    return jax.lax.platform_dependent(A, cpu=lambda A: tuple(jnp.linalg.qr(A)), default=qr_sweep)

@@ -16,7 +16,9 @@ and gamma collects the velocity terms:
 
 with Baumgarte stabilisation (alpha, beta) pulling the drift of psi back to zero. It is
 solved by the Schur complement (J H^-1 J^T) lambda = gamma - J H^-1 (tau - C), H being
-block-diagonal over the I-AUVs and the object.
+block-diagonal over the I-AUVs and the object; the Schur complement is itself a block-diagonal
+(one 6x6 block per grasp) plus a rank-6 term (the object), which the Woodbury identity solves
+with 6x6 factorisations only (:func:`accelerations`).
 """
 
 from __future__ import annotations
@@ -155,23 +157,25 @@ def accelerations(
     Jv = kin["twist"] - jnp.concatenate([u_o[None, :] + jnp.cross(w_o[None, :], r_g),
                                          jnp.broadcast_to(w_o, (K, 3))], axis=1)
     gamma = -Jdot_v - 2 * cc.alpha * Jv - cc.beta**2 * psi  # (K, 6)
-    L_o = sm.cholesky(H_o)
-    # one triangular solve pair per body on the stacked right-hand sides [J^T, tau - C]
+    # One triangular solve pair per I-AUV on the stacked right-hand sides [J^T, tau - C].
     sol_r = sm.cho_solve(L, jnp.concatenate([jnp.swapaxes(J_r, 1, 2), rhs[:, :, None]], axis=2))  # (K, 13, 7)
     Hinv_JrT, a_r = sol_r[:, :, :6], sol_r[:, :, 6]
-    Jo_all = J_o.reshape(K * 6, 6)  # (6K, 6)
-    sol_o = sm.cho_solve(L_o, jnp.concatenate([Jo_all.T, rhs_o[:, None]], axis=1))
-    Hinv_JoT, a_o = sol_o[:, :-1], sol_o[:, -1]  # (6, 6K), (6,)
-    # Schur complement A = J H^-1 J^T: block-diagonal robot part plus the dense object part;
-    # symmetric positive definite while the grasp Jacobian has full row rank, so a Cholesky
-    A_r = sm.matmul(J_r, Hinv_JrT)  # (K, 6, 6)
-    A = sm.matmul(Jo_all, Hinv_JoT) + jax.scipy.linalg.block_diag(*[A_r[k] for k in range(K)])
-    Ja = jnp.sum(J_r * a_r[:, None, :], axis=2).reshape(-1) + jnp.sum(Jo_all * a_o[None, :], axis=1)
-    b = gamma.reshape(-1) - Ja
-    lam = sm.cho_solve(sm.cholesky(A), b[:, None])[:, 0]  # (6K,)
-    lam_k = lam.reshape(K, 6)
+    L_o = sm.cholesky(H_o)
+    a_o = sm.cho_solve(L_o, rhs_o[:, None])[:, 0]
+    # The Schur complement A = J H^-1 J^T = D + U H_o^-1 U^T: D block-diagonal (D_k = J_k H_k^-1 J_k^T,
+    # 6x6, positive definite: J_k's vehicle columns are invertible), U = [J_o,k] (6K x 6). Woodbury:
+    # A^-1 b = y - D^-1 U S^-1 U^T y, y = D^-1 b, S = H_o + U^T D^-1 U (6x6, positive definite): five
+    # 6x6 Cholesky factorisations instead of one of 6K x 6K.
+    D = sm.matmul(J_r, Hinv_JrT)  # (K, 6, 6)
+    b = gamma - jnp.sum(J_r * a_r[:, None, :], axis=2) - jnp.sum(J_o * a_o[None, None, :], axis=2)  # (K, 6)
+    sol_d = sm.cho_solve(sm.cholesky(D), jnp.concatenate([J_o, b[:, :, None]], axis=2))  # (K, 6, 7)
+    Dinv_U, y = sol_d[:, :, :6], sol_d[:, :, 6]
+    S = H_o + jnp.sum(sm.matmul(jnp.swapaxes(J_o, 1, 2), Dinv_U), axis=0)
+    z = sm.cho_solve(sm.cholesky(S), jnp.sum(jnp.swapaxes(J_o, 1, 2) * y[:, None, :], axis=2).sum(0)[:, None])[:, 0]
+    lam_k = y - jnp.sum(Dinv_U * z[None, None, :], axis=2)  # (K, 6)
     vdots = a_r + jnp.sum(Hinv_JrT * lam_k[:, None, :], axis=2)
-    vdot_o = a_o + jnp.sum(Hinv_JoT * lam[None, :], axis=1)
+    Jo_lam = jnp.sum(jnp.swapaxes(J_o, 1, 2) * lam_k[:, None, :], axis=(0, 2))  # (6,) J_o^T lambda
+    vdot_o = a_o + sm.cho_solve(L_o, Jo_lam[:, None])[:, 0]
     return vdots, vdot_o, lam_k
 
 
