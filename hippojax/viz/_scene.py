@@ -17,6 +17,7 @@ from hippojax.log._record import Body, RunRecord, Sphere
 from . import _geometry as g
 
 __all__ = [
+    "DETAIL_MAX",
     "LOW_POLY_HULLS_ABOVE",
     "SceneRecord",
     "add_world",
@@ -40,14 +41,17 @@ PATHS_SHOWN_MAX_VEHICLES = 50
 _INFLUENCE_OPACITY = 0.22
 _OBSTACLE_OPACITY = 0.9
 _BODY_SHAPES = ("cylinder", "box", "sphere")
-# "hulls": batched meshes. "points": each vehicle one point at its position, in its colour; the
-# NOSES_MAX vehicles nearest the camera also get a smaller, lighter point at the nose (+x in b), so
-# heading reads where it can be seen (a level of detail: every vehicle of a swarm up to NOSES_MAX).
-# A software renderer (SwiftShader) pays ~5 us per point or triangle, whatever its size on screen
-# (1024x640, antialiased): a second point on each of 1000 vehicles cost ~10 ms of a ~60 ms frame.
+# A level of detail: the DETAIL_MAX vehicles nearest the camera (every vehicle of a swarm up to that
+# size) are drawn in detail, the others as one point each, in their colour. "hulls": the near ones as
+# hulls (a batched mesh). "points": every vehicle a point, and the near ones also a smaller, lighter
+# point at the nose (+x in b), so heading reads where it can be seen. A software renderer (SwiftShader)
+# pays ~5 us per point and ~3 us per triangle whatever its size on screen (1024x640, antialiased): a
+# second point on each of 1000 vehicles cost ~10 ms of a ~60 ms frame, 1000 16-triangle hulls ~50 ms.
 VEHICLE_STYLES = ("hulls", "points")
-NOSES_MAX = 200
+DETAIL_MAX = 200
 _NOSE_SIZE = 0.6  # nose point diameter / body point diameter
+# A vehicle as one point: as wide as the hull.
+_POINT_KW = dict(point_size=2.0 * g.HULL_RADIUS_M, point_shape="circle", precision="float32")
 # Above this many vehicles the hulls are drawn in 16 triangles each (``hull_mesh_low``), not 108,
 # with toon shading. The GUI says so ("Large swarm" note).
 LOW_POLY_HULLS_ABOVE = 200
@@ -130,14 +134,18 @@ class SceneRecord:
         base = f"{ROOT}/run"
         eta0 = rec.eta[0]
         self.low_poly = rec.n_vehicles > LOW_POLY_HULLS_ABOVE
+        self.camera_n: np.ndarray | None = None  # where the camera is, in n (m); picks the near vehicles
+        n_near = min(rec.n_vehicles, DETAIL_MAX)
+        self.near_idx = np.arange(n_near)  # vehicles drawn in detail (sorted indices)
+        self.far_idx = np.arange(n_near, rec.n_vehicles)
         hv, hf = g.hull_mesh_low() if self.low_poly else g.hull_mesh()
         self.vehicles = scene.add_batched_meshes_simple(
             f"{base}/vehicles",
             hv,
             hf,
-            batched_wxyzs=g.eta_to_wxyz(eta0).astype(np.float32),
-            batched_positions=eta0[:, :3].astype(np.float32),
-            batched_colors=self.colors,
+            batched_wxyzs=g.eta_to_wxyz(eta0[self.near_idx]).astype(np.float32),
+            batched_positions=eta0[self.near_idx, :3].astype(np.float32),
+            batched_colors=self.colors[self.near_idx],
             lod="off",
             cast_shadow=False,
             receive_shadow=False,
@@ -145,26 +153,33 @@ class SceneRecord:
             # Big swarms: toon shading (no environment-map lighting per pixel), ~1.5x faster in software.
             material="toon3" if self.low_poly else "standard",
         )
-        self.camera_n: np.ndarray | None = None  # where the camera is, in n (m); picks the noses
-        self.nose_idx = np.arange(min(rec.n_vehicles, NOSES_MAX))
+        self.far_points = None  # hulls style: the vehicles beyond the near ones, one point each
+        if len(self.far_idx):
+            self.far_points = scene.add_point_cloud(
+                f"{base}/vehicle_far_points",
+                eta0[self.far_idx, :3].astype(np.float32),
+                colors=self.colors[self.far_idx],
+                **_POINT_KW,
+                visible=vehicle_style == "hulls",
+            )
         self.vehicle_points = scene.add_point_cloud(
             f"{base}/vehicle_points",
             eta0[:, :3].astype(np.float32),
             colors=self.colors,
-            point_size=2.0 * g.HULL_RADIUS_M,
-            point_shape="circle",
-            precision="float32",
+            **_POINT_KW,
             visible=vehicle_style == "points",
         )
         self.nose_points = scene.add_point_cloud(
             f"{base}/vehicle_noses",
-            _nose_points(eta0[self.nose_idx]),
-            colors=_nose_colors(self.colors[self.nose_idx]),
+            _nose_points(eta0[self.near_idx]),
+            colors=_nose_colors(self.colors[self.near_idx]),
             point_size=_NOSE_SIZE * 2.0 * g.HULL_RADIUS_M,
             point_shape="circle",
             precision="float32",
             visible=vehicle_style == "points",
         )
+        # The set of near vehicles each node's colours were last sent for.
+        self._colors_for = {"vehicles": self.near_idx, "far": self.near_idx, "noses": self.near_idx}
         pts, cols = path_segments(rec.eta, self.colors)
         self.paths = None
         if show_paths is None:
@@ -224,12 +239,22 @@ class SceneRecord:
         eta = rec.eta[i]
         with self.server.atomic():
             # Only the shown style is sent: a hidden batched mesh still costs the client its upload.
+            near = self.near_idx = self._near_choice(eta)
+            self.far_idx = np.setdiff1d(np.arange(rec.n_vehicles), near, assume_unique=True)
             if self.vehicle_style == "hulls":
-                self.vehicles.batched_positions = eta[:, :3].astype(np.float32)
-                self.vehicles.batched_wxyzs = g.eta_to_wxyz(eta).astype(np.float32)
+                if self._colors_stale("vehicles"):
+                    self.vehicles.batched_colors = self.colors[near]
+                self.vehicles.batched_positions = eta[near, :3].astype(np.float32)
+                self.vehicles.batched_wxyzs = g.eta_to_wxyz(eta[near]).astype(np.float32)
+                if self.far_points is not None:
+                    if self._colors_stale("far"):
+                        self.far_points.colors = self.colors[self.far_idx]
+                    self.far_points.points = eta[self.far_idx, :3].astype(np.float32)
             else:
                 self.vehicle_points.points = eta[:, :3].astype(np.float32)
-                self._pose_noses(eta)
+                if self._colors_stale("noses"):
+                    self.nose_points.colors = _nose_colors(self.colors[near])
+                self.nose_points.points = _nose_points(eta[near])
             for grp in self.body_groups:
                 grp.handle.batched_positions = np.array([np.asarray(b.position)[i] for b in grp.bodies], np.float32)
                 grp.handle.batched_wxyzs = np.array([np.asarray(b.quat_wxyz)[i] for b in grp.bodies], np.float32)
@@ -245,49 +270,56 @@ class SceneRecord:
         with self.server.atomic():
             self.show(self.index)
             self.vehicles.visible = style == "hulls"
+            if self.far_points is not None:
+                self.far_points.visible = style == "hulls"
             self.vehicle_points.visible = style == "points"
             self.nose_points.visible = style == "points"
 
     def set_camera(self, camera_n: np.ndarray | None) -> bool:
-        """Where the camera is, (3,) in n, m (None: unknown); the nearest vehicles get noses from the next pose.
+        """Where the camera is, (3,) in n, m (None: unknown); from the next pose the nearest are drawn in detail.
 
-        Returns whether the set of vehicles with a nose changes (the caller may re-show the frame).
+        Returns whether the set of near vehicles changes (the caller may re-show the frame).
         """
         self.camera_n = None if camera_n is None else np.asarray(camera_n, np.float64).reshape(3)
-        return not np.array_equal(self._nose_choice(self.rec.eta[max(self.index, 0)]), self.nose_idx)
+        return not np.array_equal(self._near_choice(self.rec.eta[max(self.index, 0)]), self.near_idx)
 
-    def _nose_choice(self, eta: np.ndarray) -> np.ndarray:
-        """Indices (sorted) of the vehicles drawn with a nose: all up to NOSES_MAX, else the nearest the camera."""
-        n = self.rec.n_vehicles
-        if n <= NOSES_MAX or self.camera_n is None:
-            return self.nose_idx
+    def _near_choice(self, eta: np.ndarray) -> np.ndarray:
+        """Indices (sorted) of the vehicles drawn in detail: all up to DETAIL_MAX, else the nearest the camera."""
+        if self.rec.n_vehicles <= DETAIL_MAX or self.camera_n is None:
+            return self.near_idx
         d2 = np.sum((eta[:, :3] - self.camera_n) ** 2, axis=1)
-        return np.sort(np.argpartition(d2, NOSES_MAX - 1)[:NOSES_MAX])
+        return np.sort(np.argpartition(d2, DETAIL_MAX - 1)[:DETAIL_MAX])
 
-    def _pose_noses(self, eta: np.ndarray) -> None:
-        idx = self._nose_choice(eta)
-        if not np.array_equal(idx, self.nose_idx):
-            self.nose_idx = idx
-            self.nose_points.colors = _nose_colors(self.colors[idx])
-        self.nose_points.points = _nose_points(eta[idx])
+    def _colors_stale(self, node: str) -> bool:
+        """Whether ``node``'s colours were sent for another set of near vehicles (and note they are now current)."""
+        stale = not np.array_equal(self._colors_for[node], self.near_idx)
+        self._colors_for[node] = self.near_idx
+        return stale
 
     def vehicle_poses(self) -> tuple[np.ndarray, np.ndarray]:
         """What was last sent for the vehicles: positions (N, 3) in n, m; n_q_b (N, 4) wxyz.
 
-        In "points" style the attitude is recovered from each nose point (yaw and pitch; roll is
-        not drawn); vehicles drawn without a nose (beyond the NOSES_MAX nearest the camera) get NaN.
+        Vehicles drawn as a bare point (beyond the DETAIL_MAX nearest the camera) have no attitude:
+        NaN. In "points" style the near ones' attitude is recovered from their nose point (yaw and
+        pitch; roll is not drawn).
         """
+        n = self.rec.n_vehicles
+        p = np.full((n, 3), np.nan)
+        q = np.full((n, 4), np.nan)
+        near = self.near_idx
         if self.vehicle_style == "hulls":
-            return np.array(self.vehicles.batched_positions, np.float64), np.array(
-                self.vehicles.batched_wxyzs, np.float64
-            )
-        p = np.asarray(self.vehicle_points.points, np.float64)
-        axis = np.asarray(self.nose_points.points, np.float64) - p[self.nose_idx]
-        eta = np.full((len(p), 6), np.nan)
-        eta[self.nose_idx, 3] = 0.0
-        eta[self.nose_idx, 4] = np.arctan2(-axis[:, 2], np.hypot(axis[:, 0], axis[:, 1]))
-        eta[self.nose_idx, 5] = np.arctan2(axis[:, 1], axis[:, 0])
-        return p, g.eta_to_wxyz(eta)
+            p[near] = np.asarray(self.vehicles.batched_positions, np.float64)
+            q[near] = np.asarray(self.vehicles.batched_wxyzs, np.float64)
+            if self.far_points is not None:
+                p[self.far_idx] = np.asarray(self.far_points.points, np.float64)
+            return p, q
+        p[:] = np.asarray(self.vehicle_points.points, np.float64)
+        axis = np.asarray(self.nose_points.points, np.float64) - p[near]
+        eta = np.zeros((len(near), 6))
+        eta[:, 4] = np.arctan2(-axis[:, 2], np.hypot(axis[:, 0], axis[:, 1]))
+        eta[:, 5] = np.arctan2(axis[:, 1], axis[:, 0])
+        q[near] = g.eta_to_wxyz(eta)
+        return p, q
 
     def set_paths_visible(self, visible: bool) -> None:
         if self.paths is not None:
@@ -312,6 +344,7 @@ class SceneRecord:
     def remove(self) -> None:
         for h in [
             self.vehicles,
+            self.far_points,
             self.vehicle_points,
             self.nose_points,
             self.paths,

@@ -25,8 +25,8 @@ from ._geometry import ned_to_world
 from ._quiet import quiet
 from ._scene import (
     BIG_SWARM_NEAR_M,
+    DETAIL_MAX,
     LOW_POLY_HULLS_ABOVE,
-    NOSES_MAX,
     PATHS_SHOWN_MAX_VEHICLES,
     VEHICLE_STYLES,
     SceneRecord,
@@ -75,12 +75,13 @@ class Viewer:
 
     records: one RunRecord or a list of them, one per scenario of a batched run.
     host: interface to bind, 127.0.0.1 by default. port: None picks a free port.
-    vehicle_style: "hulls" (batched meshes), "points" (a point per vehicle, and a lighter nose point
-    on the 200 nearest the camera; far cheaper to draw on software renderers), or "auto": hulls up
-    to 200 vehicles, then points. The GUI's "Vehicles as" box switches at any time.
-    Large swarms (more than 200 vehicles) are drawn for speed, and the GUI says so: hulls in 16
-    triangles with toon shading (``_geometry.hull_mesh_low``), noses only near the camera (the
-    camera a client moved last), the N/E/D axes as lines, the camera's near plane at 1.05 m (which
+    vehicle_style: "hulls" (batched meshes), "points" (a point per vehicle, and a lighter nose point;
+    far cheaper to draw on software renderers), or "auto": hulls up to 200 vehicles, then points.
+    The GUI's "Vehicles as" box switches at any time.
+    Large swarms (more than 200 vehicles) are drawn for speed, and the GUI says so: only the 200
+    vehicles nearest the camera (the camera a client moved last) get a hull or a nose, the others
+    are one point each; hulls in 16 triangles with toon shading (``_geometry.hull_mesh_low``); the
+    N/E/D axes as lines, the camera's near plane at 1.05 m (which
     skips a full-screen pass of viser's, ``_scene.BIG_SWARM_NEAR_M``); paths start hidden above 50.
     Whatever the count, poses go out up to 60 times a second and the slider and clock follow
     playback at 4 Hz. ``python -m hippojax._bench.viewer`` measures frames/s in chromium.
@@ -526,7 +527,8 @@ def large_swarm_note(n_vehicles: int) -> str:
     """The GUI's note on what the viewer trims for a big swarm, so nobody mistakes it for the data."""
     return (
         f"*Large swarm ({n_vehicles} > {LARGE_SWARM} vehicles), drawn for speed:* hulls in 16 triangles, "
-        f"toon-shaded; points: 1 a vehicle, a lighter nose on the {NOSES_MAX} nearest the camera; "
+        f"toon-shaded, for the {DETAIL_MAX} nearest the camera, the others 1 point each; points: 1 a vehicle, "
+        f"a lighter nose on the {DETAIL_MAX} nearest the camera; "
         f"paths off above {PATHS_SHOWN_MAX_VEHICLES} (the box shows them); axes as lines; "
         f"nothing nearer the camera than {BIG_SWARM_NEAR_M} m is drawn; "
         f"poses sent {_TICK_HZ:.0f}/s, slider {_GUI_FOLLOW_HZ:.0f}/s while playing."

@@ -218,7 +218,7 @@ def test_noses_follow_the_browser_camera(browser_context):
               "the page to report the moved camera")  # fmt: skip
         sc = viewer._scene
         d = np.linalg.norm(rec.eta[sc.index, :, :3] - far_n, axis=1)
-        _wait(lambda: d[sc.nose_idx].max() <= np.delete(d, sc.nose_idx).min(), 10, "the noses to move")
+        _wait(lambda: d[sc.near_idx].max() <= np.delete(d, sc.near_idx).min(), 10, "the noses to move")
         np.testing.assert_allclose(sc.vehicle_poses()[0], rec.eta[sc.index, :, :3], atol=1e-5)
         page.close()
         assert errors == [], errors

@@ -22,7 +22,7 @@ from hippojax.log import McapLogWriter, write_run
 from hippojax.log._record import Body, RunRecord, Sphere
 from hippojax.viz import Viewer, cli, eta_to_wxyz, export_static, ned_to_world
 from hippojax.viz import _geometry as g
-from hippojax.viz._scene import BIG_SWARM_NEAR_M, NOSES_MAX, _nose_colors, axes_segments, surface_grid, world_in_lines
+from hippojax.viz._scene import BIG_SWARM_NEAR_M, DETAIL_MAX, _nose_colors, axes_segments, surface_grid, world_in_lines
 
 ROOT = Path(__file__).resolve().parents[2]
 # Poses travel as float32 to the browser: ~1e-7 relative on metres-scale values.
@@ -171,10 +171,10 @@ def test_auto_style_picks_points_for_big_swarms():
         # Poses go out at the same rate whatever the count: a lower rate would cap the frames that show motion.
         assert big._tick_hz() == small._tick_hz() == 60.0
         sc = big._scene
-        assert len(sc.vehicle_points.points) == 300 and len(sc.nose_points.points) == NOSES_MAX
+        assert len(sc.vehicle_points.points) == 300 and len(sc.nose_points.points) == DETAIL_MAX
         np.testing.assert_allclose(sc.vehicle_points.points, big.record.eta[sc.index, :, :3], atol=_F32_TOL)
         # The nose is the lighter point, in the vehicle's own colour.
-        body = sc.vehicle_points.colors.astype(int)[sc.nose_idx]
+        body = sc.vehicle_points.colors.astype(int)[sc.near_idx]
         nose = sc.nose_points.colors.astype(int)
         assert (nose >= body).all() and (nose > body).any()
         # The big swarm's axes are lines in the surface node (no frame mesh); the small run keeps viser's frame.
@@ -199,20 +199,50 @@ def test_noses_go_to_the_vehicles_nearest_the_camera():
             sc.set_camera(cam)
             sc.show(sc.index)
             d = np.linalg.norm(eta[:, :3] - cam, axis=1)
-            assert len(sc.nose_idx) == NOSES_MAX
-            assert d[sc.nose_idx].max() <= np.delete(d, sc.nose_idx).min()  # the nearest, and only them
+            assert len(sc.near_idx) == DETAIL_MAX
+            assert d[sc.near_idx].max() <= np.delete(d, sc.near_idx).min()  # the nearest, and only them
             # Each nose is half a hull ahead of its vehicle, along the heading.
-            psi = eta[sc.nose_idx, 5]
+            psi = eta[sc.near_idx, 5]
             ahead = np.stack([np.cos(psi), np.sin(psi), np.zeros_like(psi)], 1) * 0.5 * g.HULL_LENGTH_M
-            np.testing.assert_allclose(sc.nose_points.points, eta[sc.nose_idx, :3] + ahead, atol=_F32_TOL)
-            np.testing.assert_allclose(sc.nose_points.colors, _nose_colors(sc.colors[sc.nose_idx]), atol=0)
+            np.testing.assert_allclose(sc.nose_points.points, eta[sc.near_idx, :3] + ahead, atol=_F32_TOL)
+            np.testing.assert_allclose(sc.nose_points.colors, _nose_colors(sc.colors[sc.near_idx]), atol=0)
         # Poses: attitude where a nose was drawn, NaN where not (it was not sent).
         p, q = v.vehicle_poses()
         np.testing.assert_allclose(p, eta[:, :3], atol=_F32_TOL)
         has = np.zeros(300, bool)
-        has[sc.nose_idx] = True
+        has[sc.near_idx] = True
         assert np.isfinite(q[has]).all() and np.isnan(q[~has]).all()
         np.testing.assert_allclose(np.abs(np.sum(q[has] * eta_to_wxyz(eta[has]), 1)), 1.0, atol=1e-5)
+
+
+def test_hulls_near_the_camera_points_far():
+    rec = swarm_record(n_vehicles=300, n_steps=5)
+    with Viewer(rec, vehicle_style="hulls") as v:
+        sc = v._scene
+        cam = np.array([30.0, -5.0, -3.0])
+        sc.set_camera(cam)
+        v.set_time(3)
+        eta = rec.eta[3]
+        d = np.linalg.norm(eta[:, :3] - cam, axis=1)
+        near, far = sc.near_idx, sc.far_idx
+        assert len(near) == DETAIL_MAX and len(far) == 300 - DETAIL_MAX
+        assert np.union1d(near, far).tolist() == list(range(300))
+        assert d[near].max() <= d[far].min()  # hulls for the nearest, points for the rest
+        assert sc.vehicles.visible and sc.far_points.visible and not sc.vehicle_points.visible
+        np.testing.assert_allclose(sc.vehicles.batched_positions, eta[near, :3], atol=_F32_TOL)
+        np.testing.assert_allclose(sc.far_points.points, eta[far, :3], atol=_F32_TOL)
+        # Each vehicle keeps its colour, whether hull or point.
+        np.testing.assert_array_equal(sc.vehicles.batched_colors, sc.colors[near])
+        np.testing.assert_array_equal(sc.far_points.colors, sc.colors[far])
+        p, q = v.vehicle_poses()
+        np.testing.assert_allclose(p, eta[:, :3], atol=_F32_TOL)
+        np.testing.assert_allclose(np.abs(np.sum(q[near] * eta_to_wxyz(eta[near]), 1)), 1.0, atol=1e-5)
+        assert np.isnan(q[far]).all()  # a bare point carries no attitude
+        # Switching to points after the near set moved sends the noses' colours for the new set.
+        sc.set_camera(np.array([0.0, 15.0, -3.0]))
+        v.set_vehicle_style("points")
+        np.testing.assert_allclose(sc.nose_points.colors, _nose_colors(sc.colors[sc.near_idx]), atol=0)
+        assert not sc.far_points.visible and sc.vehicle_points.visible
 
 
 def test_axes_segments_are_n_e_d():
