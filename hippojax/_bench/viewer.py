@@ -19,6 +19,11 @@ starts playback at 1x and counts, in the page:
 * ``server_steps_per_s``: time steps the player advanced (1x real time at 100 Hz data = 100);
 * CPU cores used by chromium's GPU process (SwiftShader) and renderer, and the load average.
 
+Style "none" hides the vehicles (poses still stream and trigger renders): the floor of a frame;
+its ``pose_frames_per_s`` is 0 by construction (a hidden point cloud is not uploaded). On this
+host a frame is latency-bound once the scene is light: in software compositing the page's main
+thread waits, in a ReadPixels, for the GPU process to finish each frame before the next starts.
+
 Not a timed test: run ``python -m hippojax._bench.viewer`` on an idle machine (the 2-core CI-like
 host is shared; the load average is recorded beside each number) and repeat. Writes
 runs/viewer_fps.json and benchmarks/results/viewer-cpu-2core.json.
