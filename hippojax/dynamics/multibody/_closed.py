@@ -157,23 +157,25 @@ def accelerations(
     Jv = kin["twist"] - jnp.concatenate([u_o[None, :] + jnp.cross(w_o[None, :], r_g),
                                          jnp.broadcast_to(w_o, (K, 3))], axis=1)
     gamma = -Jdot_v - 2 * cc.alpha * Jv - cc.beta**2 * psi  # (K, 6)
-    # One triangular solve pair per I-AUV on the stacked right-hand sides [J^T, tau - C].
-    sol_r = sm.cho_solve(L, jnp.concatenate([jnp.swapaxes(J_r, 1, 2), rhs[:, :, None]], axis=2))  # (K, 13, 7)
-    Hinv_JrT, a_r = sol_r[:, :, :6], sol_r[:, :, 6]
+    # One forward substitution per I-AUV on the stacked right-hand sides [J^T, tau - C]: with
+    # W = L^-1 J^T and w = L^-1 (tau - C), J H^-1 J^T = W^T W and J H^-1 (tau - C) = W^T w, and the
+    # accelerations need a single back substitution, L^-T (w + W lambda), once lambda is known.
+    sol_r = sm.solve_lower(L, jnp.concatenate([jnp.swapaxes(J_r, 1, 2), rhs[:, :, None]], axis=2))  # (K, 13, 7)
+    W, w = sol_r[:, :, :6], sol_r[:, :, 6]
     L_o = sm.cholesky(H_o)
     a_o = sm.cho_solve(L_o, rhs_o[:, None])[:, 0]
     # The Schur complement A = J H^-1 J^T = D + U H_o^-1 U^T: D block-diagonal (D_k = J_k H_k^-1 J_k^T,
     # 6x6, positive definite: J_k's vehicle columns are invertible), U = [J_o,k] (6K x 6). Woodbury:
     # A^-1 b = y - D^-1 U S^-1 U^T y, y = D^-1 b, S = H_o + U^T D^-1 U (6x6, positive definite): five
     # 6x6 Cholesky factorisations instead of one of 6K x 6K.
-    D = sm.matmul(J_r, Hinv_JrT)  # (K, 6, 6)
-    b = gamma - jnp.sum(J_r * a_r[:, None, :], axis=2) - jnp.sum(J_o * a_o[None, None, :], axis=2)  # (K, 6)
+    D = sm.matmul(jnp.swapaxes(W, 1, 2), W)  # (K, 6, 6)
+    b = gamma - jnp.sum(W * w[:, :, None], axis=1) - jnp.sum(J_o * a_o[None, None, :], axis=2)  # (K, 6)
     sol_d = sm.cho_solve(sm.cholesky(D), jnp.concatenate([J_o, b[:, :, None]], axis=2))  # (K, 6, 7)
     Dinv_U, y = sol_d[:, :, :6], sol_d[:, :, 6]
     S = H_o + jnp.sum(sm.matmul(jnp.swapaxes(J_o, 1, 2), Dinv_U), axis=0)
     z = sm.cho_solve(sm.cholesky(S), jnp.sum(jnp.swapaxes(J_o, 1, 2) * y[:, None, :], axis=2).sum(0)[:, None])[:, 0]
     lam_k = y - jnp.sum(Dinv_U * z[None, None, :], axis=2)  # (K, 6)
-    vdots = a_r + jnp.sum(Hinv_JrT * lam_k[:, None, :], axis=2)
+    vdots = sm.solve_upper(jnp.swapaxes(L, 1, 2), (w + jnp.sum(W * lam_k[:, None, :], axis=2))[:, :, None])[:, :, 0]
     Jo_lam = jnp.sum(jnp.swapaxes(J_o, 1, 2) * lam_k[:, None, :], axis=(0, 2))  # (6,) J_o^T lambda
     vdot_o = a_o + sm.cho_solve(L_o, Jo_lam[:, None])[:, 0]
     return vdots, vdot_o, lam_k
