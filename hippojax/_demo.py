@@ -11,9 +11,11 @@ influence spheres of Fig. 7.16 as spheres; open it with ``hippojax view``) and a
 Fig. 7.23. float64 by default (x64 is switched on for the demo only); ``--float32`` stays within
 0.1 mm of it over the 70 s run (tests/swarm/test_transport.py).
 
-Most of a first run's time is XLA compiling the closed loop (~25 s on a 2-core CPU). The demo
-keeps JAX's persistent compilation cache in ``~/.cache/hippojax/jax`` (``HIPPOJAX_CACHE=DIR`` moves
-it, ``HIPPOJAX_CACHE=off`` turns it off), so a second run loads the compiled loop instead.
+Most of a first run's time is XLA compiling: the closed loop and the few hundred small
+computations that build the scenario. The demo keeps JAX's persistent compilation cache, every
+compiled computation however small, in ``~/.cache/hippojax/jax`` (``HIPPOJAX_CACHE=DIR`` moves it,
+``HIPPOJAX_CACHE=off`` turns it off): on an idle 2-core CPU the whole command took 55 s the first
+time and 17 s the second (2.4 MB of cache).
 """
 
 from __future__ import annotations
@@ -198,7 +200,7 @@ def compilation_cache() -> str | None:
     if path.strip().lower() in ("", "0", "off", "none", "false"):
         return None
     jax.config.update("jax_compilation_cache_dir", path)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     return path
 
 
