@@ -19,6 +19,12 @@ On the CPU the sweeps buy nothing (LAPACK on a 13x13 matrix is as fast) and cost
 :func:`solve_lower`, :func:`solve_upper`, :func:`cho_solve` and :func:`qr` choose per platform
 at lowering (``jax.lax.platform_dependent``): the library call on the CPU, the sweep elsewhere.
 The sweeps themselves are ``cholesky_sweep`` etc., tested against the library in float64.
+
+Measured on one H100, the §7.3 closed loop at 1e4 scenarios in float32
+(``benchmarks/gpu_profile_t73.py``): with the library calls (fe02db8) the cuSOLVER/cuBLAS kernels
+and their copies (batched potrf, trsm, getrf, the Householder product) took 36 % of the device
+time and the loop ran at 1.43e7 I-AUV-steps/s; with the sweeps (and the Woodbury Schur solve of
+:mod:`hippojax.dynamics.multibody._closed`, d1af0e0) at 2.05e7.
 """
 
 from __future__ import annotations
