@@ -139,8 +139,7 @@ def _tri_lib(lower: bool):
 
 def cholesky(A: Array) -> Array:
     """Lower Cholesky factor of a symmetric positive definite A (..., n, n) (:func:`cholesky_sweep`)."""
-    return jax.lax.platform_dependent(A, cpu=jnp.linalg.cholesky,
-                                      default=cholesky_sweep)
+    return jax.lax.platform_dependent(A, cpu=jnp.linalg.cholesky, default=cholesky_sweep)
 
 
 def solve_lower(L: Array, B: Array) -> Array:

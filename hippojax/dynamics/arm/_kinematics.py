@@ -140,7 +140,7 @@ def manipulability(arm: ArmParams, q: Array) -> Array:
     # From the QR factorisation J^T = Q R: det(J J^T) = det(R)^2, so w = prod |R_ii|. Unlike a
     # Cholesky of J J^T, whose smallest eigenvalue rounds negative near a singularity in
     # float32 (sigma_min ~ 1e-5 gave NaN), this squares nothing and stays finite there.
-    _, R = jnp.linalg.qr(J.T)
+    _, R = _sm.qr(J.T)
     return jnp.prod(jnp.abs(jnp.diagonal(R)))
 
 
@@ -169,7 +169,7 @@ def null_space_projector(J: Array, J_inv: Array | None = None) -> Array:
     eye = jnp.eye(n, dtype=J.dtype)
     if J_inv is not None:
         return eye - J_inv @ J
-    Q, _ = jnp.linalg.qr(J.T)  # (n, m), orthonormal columns spanning range(J^T)
+    Q, _ = _sm.qr(J.T)  # (n, m), orthonormal columns spanning range(J^T)
     return eye - Q @ Q.T
 
 

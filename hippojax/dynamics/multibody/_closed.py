@@ -168,15 +168,17 @@ def accelerations(
     # 6x6, positive definite: J_k's vehicle columns are invertible), U = [J_o,k] (6K x 6). Woodbury:
     # A^-1 b = y - D^-1 U S^-1 U^T y, y = D^-1 b, S = H_o + U^T D^-1 U (6x6, positive definite): five
     # 6x6 Cholesky factorisations instead of one of 6K x 6K.
+    J_oT = jnp.swapaxes(J_o, 1, 2)
     D = sm.matmul(jnp.swapaxes(W, 1, 2), W)  # (K, 6, 6)
     b = gamma - jnp.sum(W * w[:, :, None], axis=1) - jnp.sum(J_o * a_o[None, None, :], axis=2)  # (K, 6)
     sol_d = sm.cho_solve(sm.cholesky(D), jnp.concatenate([J_o, b[:, :, None]], axis=2))  # (K, 6, 7)
     Dinv_U, y = sol_d[:, :, :6], sol_d[:, :, 6]
-    S = H_o + jnp.sum(sm.matmul(jnp.swapaxes(J_o, 1, 2), Dinv_U), axis=0)
-    z = sm.cho_solve(sm.cholesky(S), jnp.sum(jnp.swapaxes(J_o, 1, 2) * y[:, None, :], axis=2).sum(0)[:, None])[:, 0]
+    S = H_o + jnp.sum(sm.matmul(J_oT, Dinv_U), axis=0)
+    Uty = jnp.sum(J_oT * y[:, None, :], axis=(0, 2))  # (6,) U^T y
+    z = sm.cho_solve(sm.cholesky(S), Uty[:, None])[:, 0]
     lam_k = y - jnp.sum(Dinv_U * z[None, None, :], axis=2)  # (K, 6)
     vdots = sm.solve_upper(jnp.swapaxes(L, 1, 2), (w + jnp.sum(W * lam_k[:, None, :], axis=2))[:, :, None])[:, :, 0]
-    Jo_lam = jnp.sum(jnp.swapaxes(J_o, 1, 2) * lam_k[:, None, :], axis=(0, 2))  # (6,) J_o^T lambda
+    Jo_lam = jnp.sum(J_oT * lam_k[:, None, :], axis=(0, 2))  # (6,) J_o^T lambda
     vdot_o = a_o + sm.cho_solve(L_o, Jo_lam[:, None])[:, 0]
     return vdots, vdot_o, lam_k
 

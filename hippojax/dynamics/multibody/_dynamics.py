@@ -27,6 +27,7 @@ import jax.numpy as jnp
 
 from hippojax.types import Array
 
+from .. import _smallmat as sm
 from .._integrators import integrate
 from .._kinematics import quat_derivative, quat_normalize, rotation_matrix_from_quat, skew
 from ._params import MultibodyParams
@@ -230,8 +231,7 @@ def forward_dynamics(
     with jax.named_scope("multibody_forward_dynamics"):
         H = mass_matrix(mp, q)
         rhs = tau - bias_forces(mp, q, v, current)
-        L = jnp.linalg.cholesky(H)
-        return jax.scipy.linalg.cho_solve((L, True), rhs)
+        return sm.cho_solve(sm.cholesky(H), rhs[:, None])[:, 0]
 
 
 def kinetic_energy(mp: MultibodyParams, q: Array, v: Array) -> Array:

@@ -83,20 +83,14 @@ def _num(x) -> bool:
 
 
 def _mul(a, b):
-    if _num(a):
-        if a == 0:
-            return 0.0
-        if a == 1:
-            return b
-        if a == -1:
-            return _neg(b)
-    if _num(b):
-        if b == 0:
-            return 0.0
-        if b == 1:
-            return a
-        if b == -1:
-            return _neg(a)
+    for c, x in ((a, b), (b, a)):  # fold a Python 0, 1 or -1 on either side
+        if _num(c):
+            if c == 0:
+                return 0.0
+            if c == 1:
+                return x
+            if c == -1:
+                return _neg(x)
     return a * b
 
 
